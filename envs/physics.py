@@ -31,12 +31,13 @@ in a rollout. A start outside the physical limits (steering beyond its limit) is
 ``ValueError``.
 
 Observation (after each control tick, at the end of the tick): ``state`` — the kinematic state
-read from ``qpos`` (positions and angles are exact end-of-step values; ``xpos``/``xmat`` after
-``mj_step`` still describe the start of the last step, so they are never used for the state);
-``slip`` — for each wheel, the velocity of the wheel's material point at its contact, along and
-across the wheel (m/s), from velocity sensors recomputed after the step (``mj_kinematics``,
-``mj_comPos``, ``mj_comVel``, ``mj_sensorVel``); ``contact_force`` — each wheel's normal contact
-force (N) during the last physics step (touch sensors); ``action_applied``, ``action_clipped``.
+read from ``qpos`` (exact end-of-step values); ``slip`` — for each wheel, the velocity of the
+wheel's material point at its contact, along and across the wheel (m/s), from velocity sensors
+of the end state; ``contact_force`` — each wheel's normal contact force (N) during the last
+physics step (touch sensors); ``action_applied``, ``action_clipped``. A plain ``mj_step`` leaves
+``xpos``/``xmat`` and the velocity sensors at the *start* of its last step; the environment
+steps the way dm_control does by default (``legacy_step=True``, see ``VehiclePhysics.step``),
+whose closing ``mj_step1`` brings them to the end state at no extra cost.
 
 Headings are continuous (unwrapped): the root body's yaw is unwrapped from tick to tick
 starting from the branch of ``x0``; trailer headings add the (continuous) hitch angle. This
@@ -81,6 +82,7 @@ __all__ = ["VEHICLES", "ASSETS", "Vehicle", "VehiclePhysics", "VehicleTask", "Ve
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 VEHICLES = ("unicycle", "fwd_car", "trailer_robot", "fire_truck")
 
+_FLOAT = np.dtype(float)
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -88,6 +90,9 @@ _INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
 }
+
+
+_TWO_PI = 2.0 * math.pi
 
 
 def wrap_angle(a: float) -> float:
@@ -257,6 +262,7 @@ class VehiclePhysics(dm_mujoco.Physics):
             sm[2 * k + 1, 2 * nw + k] = 1.0
         self._slip_matrix = sm
         self._g = np.zeros(4 * nw)
+        self._force_slice = slice(3 * nw, 4 * nw)
         self._ctrl_perm = np.concatenate([self._servo_ids, self._rate_ids])
         self._steer_act_list = [int(i) for i in self._steer_act]
         self._drive_pairs = [(int(qa), int(aa), float(lim)) for qa, aa, lim in
@@ -270,8 +276,12 @@ class VehiclePhysics(dm_mujoco.Physics):
         self._ctrl = self._d.ctrl
         self._sensordata = self._d.sensordata
         self._warnings = self._d.warning.number
-        self._low = [float(v) for v in self.input_low]
-        self._high = [float(v) for v in self.input_high]
+        self._split_step = m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+        self._bounds = tuple((i, float(lo), float(hi)) for i, (lo, hi) in
+                             enumerate(zip(self.input_low, self.input_high)))
+        self._steer_pairs = tuple(enumerate(vehicle.steer_inputs))
+        self._steering_limit = float(vehicle.steering_limit)
+        self._joint_commands = vehicle.joint_commands
         self.steer_target = [0.0] * len(vehicle.steer_states)
         self.state = np.zeros(self.n)
         # The same state and applied input as Python lists (the rollout's checks and samples
@@ -310,25 +320,28 @@ class VehiclePhysics(dm_mujoco.Physics):
         mujoco.mj_forward(m, d)
         self.measure()
 
+    def after_reset(self) -> None:
+        """dm_control runs ``mj_forward`` with actuation disabled after a reset; here it runs
+        with actuation, because the first ``mj_step2`` of :meth:`step` uses the actuator
+        transmission of that forward pass (disabled, the first step would have no drive)."""
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
     def measure(self) -> None:
         """Read the state, slip and contact forces at the end of the last step (see module)."""
-        m = self._m
-        d = self._d
         q = self._qpos.tolist()  # Python floats: cheaper to index than numpy scalars
         a = self._root_qadr
-        raw = yaw_of(q[a + 3], q[a + 4], q[a + 5], q[a + 6])
-        yaw = self._yaw + wrap_angle(raw - self._yaw)
+        w, qx, qy, qz = q[a + 3:a + 7]
+        # yaw_of the root quaternion, unwrapped by wrap_angle of the change (written out)
+        change = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)) - self._yaw
+        yaw = self._yaw + (change - _TWO_PI * math.floor((change + math.pi) / _TWO_PI))
         self._yaw = yaw
         state = self.vehicle.read_state(q, q[a], q[a + 1], yaw)
         # Fresh list and array each tick (never mutated afterwards), so observations and
         # samples need no copies.
         self._state_list = state
         self.state = np.array(state)
-        # Velocity sensors as of the end of the step (mj_step left them at its start).
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_comVel(m, d)
-        mujoco.mj_sensorVel(m, d)
+        # Velocity sensors and body poses are those of the end state: ``step`` ends with
+        # mj_step1 (and ``place_state`` with mj_forward).
         self._g = self._sensordata.take(self._gather)
 
     @property
@@ -345,7 +358,7 @@ class VehiclePhysics(dm_mujoco.Physics):
     @property
     def reward(self) -> float:
         """Minus the distance of the measured state from the set point (the origin)."""
-        return -math.sqrt(sum(v * v for v in self._state_list))
+        return -math.hypot(*self._state_list)
 
     def body_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Positions (k, 3) and wxyz quaternions (k, 4) of ``pose_bodies`` (after ``measure``)."""
@@ -355,15 +368,17 @@ class VehiclePhysics(dm_mujoco.Physics):
     # -- actuation ----------------------------------------------------------------------------
     def apply_action(self, action: Any) -> None:
         """Map the thesis input to the actuators for the next control tick (see module)."""
-        if isinstance(action, np.ndarray) and action.ndim == 1:
-            u = action.astype(float, copy=False).tolist()
+        if type(action) is np.ndarray and action.dtype == _FLOAT and action.ndim == 1:
+            u = action.tolist()
         else:
             u = [float(a) for a in np.ravel(np.asarray(action, dtype=float))]
         if len(u) != self.m:
             raise ValueError(
                 f"{self.system.name}: action must have {self.m} components "
                 f"({', '.join(self.system.input_names)}), got {len(u)}")
-        if not all(map(math.isfinite, u)):
+        # a finite sum of finite components is the common case; only then is the full check
+        # skipped (a sum can overflow, so a non-finite sum is checked component by component)
+        if not math.isfinite(sum(u)) and not all(map(math.isfinite, u)):
             raise ValueError(f"{self.system.name}: action {u} has NaN or infinite components")
         self._actuate(u)
         self.action_applied = np.array(self._applied)
@@ -372,57 +387,85 @@ class VehiclePhysics(dm_mujoco.Physics):
         """:meth:`apply_action` for a list of ``m`` finite floats (checked by the caller);
         ``u`` is clipped in place and kept as ``_applied``."""
         clipped = False
-        lo, hi = self._low, self._high
-        for i in range(self.m):
-            if u[i] < lo[i]:
-                u[i] = lo[i]
+        for i, lo, hi in self._bounds:
+            if u[i] < lo:
+                u[i] = lo
                 clipped = True
-            elif u[i] > hi[i]:
-                u[i] = hi[i]
+            elif u[i] > hi:
+                u[i] = hi
                 clipped = True
-        v = self.vehicle
-        dt = self.control_dt
-        lim = v.steering_limit
         begin = self.steer_target
-        end = []
-        for k, i in enumerate(v.steer_inputs):
-            target = begin[k] + u[i] * dt
-            if target > lim or target < -lim:
-                target = lim if target > 0 else -lim
-                u[i] = (target - begin[k]) / dt
-                clipped = True
-            end.append(target)
-        angles, steer_rates, drive_rates = v.joint_commands(self._state_list, begin, end, u, dt)
+        dt = self.control_dt
+        if self._steer_pairs:
+            lim = self._steering_limit
+            end = []
+            for k, i in self._steer_pairs:
+                target = begin[k] + u[i] * dt
+                if target > lim or target < -lim:
+                    target = lim if target > 0 else -lim
+                    u[i] = (target - begin[k]) / dt
+                    clipped = True
+                end.append(target)
+        else:
+            end = begin
+        angles, steer_rates, drive_rates = self._joint_commands(
+            self._state_list, begin, end, u, dt)
         rates = steer_rates + drive_rates
-        self._ctrl[self._ctrl_perm] = rates + rates
+        self._ctrl[self._ctrl_perm] = rates + rates  # servo rates, then the same as feedforward
         act = self._act
         for k, angle in zip(self._steer_act_list, angles):
             act[k] = angle
         if self._drive_pairs:
             qpos = self._qpos.tolist()
+            targets = act.tolist()
             for qa, aa, limit in self._drive_pairs:
-                q = qpos[qa]
-                lead = act[aa] - q
+                lead = targets[aa] - qpos[qa]
                 if lead > limit:
-                    act[aa] = q + limit
+                    act[aa] = qpos[qa] + limit
                 elif lead < -limit:
-                    act[aa] = q - limit
+                    act[aa] = qpos[qa] - limit
         self.steer_target = end
         self._applied = u
         self.action_clipped = 1.0 if clipped else 0.0
 
     def step(self, nstep: int = 1) -> None:
-        """``nstep`` physics steps; ``PhysicsError`` names any MuJoCo warning they raised.
+        """``nstep`` physics steps that leave every position- and velocity-dependent quantity
+        (body poses, velocity sensors) at the end state; ``PhysicsError`` names any MuJoCo
+        warning they raised.
 
-        Same contract as dm_control's ``Physics.step`` with ``legacy_step=False``, with a
-        cheaper warning check (a list comparison of the warning counters)."""
+        This is dm_control's default stepping (``legacy_step=True``): ``mj_step1`` (kinematics,
+        collisions, the velocity stage and their sensors) of the current state was done by the
+        previous call, or by ``mj_forward`` in :meth:`place_state`, so ``mj_step2`` (actuation
+        with the new controls, constraint forces, integration) finishes the first step,
+        ``mj_step`` does the other ``nstep - 1`` and ``mj_step1`` brings the derived quantities
+        to the end state. The physics is that of ``mj_step`` bit for bit (tested), and the
+        measurement needs no recomputation of the kinematics. RK4 has no such split:
+        ``mj_step`` then ``mj_step1``. The warning check is a comparison of the counters (cheaper
+        than dm_control's ``check_invalid_state``).
+        """
+        m, d = self._m, self._d
         before = self._warnings.tolist()
-        mujoco.mj_step(self._m, self._d, nstep)
+        if self._split_step:
+            mujoco.mj_step2(m, d)
+            if nstep > 1:
+                mujoco.mj_step(m, d, nstep - 1)
+        else:
+            mujoco.mj_step(m, d, nstep)
+        mujoco.mj_step1(m, d)
         after = self._warnings.tolist()
         if after != before:
             names = [n for n, b, a in zip(mujoco.mjtWarning.__members__, before, after) if a > b]
             raise control.PhysicsError(
                 f"Physics state is invalid. Warning(s) raised: {', '.join(names)}")
+
+
+def _flag(value: float) -> np.ndarray:
+    flag = np.array([value])
+    flag.flags.writeable = False
+    return flag
+
+
+_CLIPPED, _NOT_CLIPPED = _flag(1.0), _flag(0.0)
 
 
 class VehicleTask(control.Task):
@@ -447,16 +490,18 @@ class VehicleTask(control.Task):
             shape=(physics.m,), dtype=np.float64, minimum=physics.input_low,
             maximum=physics.input_high, name=",".join(physics.system.input_names))
 
-    def get_observation(self, physics: VehiclePhysics) -> OrderedDict:
-        # state and action_applied are fresh arrays every tick (see VehiclePhysics).
+    def get_observation(self, physics: VehiclePhysics) -> dict[str, np.ndarray]:
+        # state, action_applied and the gathered sensor values behind slip and contact_force
+        # are fresh arrays every tick (see VehiclePhysics); the action_clipped flag is one of
+        # two shared read-only arrays. A plain dict keeps its insertion order.
         g = physics._g
-        return OrderedDict((
-            ("state", physics.state),
-            ("slip", (physics._slip_matrix @ g).reshape(physics._nw, 2)),
-            ("contact_force", g[3 * physics._nw:]),
-            ("action_applied", physics.action_applied),
-            ("action_clipped", np.array([physics.action_clipped])),
-        ))
+        return {
+            "state": physics.state,
+            "slip": (physics._slip_matrix @ g).reshape(physics._nw, 2),
+            "contact_force": g[physics._force_slice],
+            "action_applied": physics.action_applied,
+            "action_clipped": _CLIPPED if physics.action_clipped else _NOT_CLIPPED,
+        }
 
     def get_reward(self, physics: VehiclePhysics) -> float:
         return physics.reward
@@ -671,7 +716,7 @@ class VehicleEnv:
         self.system = self.physics.system
         self.task = VehicleTask()
         self.environment = control.Environment(
-            self.physics, self.task, n_sub_steps=n_sub, legacy_step=False)
+            self.physics, self.task, n_sub_steps=n_sub, legacy_step=True)
         self.control_timestep = n_sub * h
         self.n_sub_steps = n_sub
         self.convergence_hold = float(convergence_hold)

@@ -7,7 +7,10 @@ One run of the benchmark suite (issue 8, items 3-4) measures, in one process and
   tick), the closed loop with a Rerun recording (``runner.run`` with a ``Recorder``: rollout,
   metrics, ``.rrd`` file), all over the *same physics steps*, and their ratios; the same loop
   with the controller replaced by a replay of its inputs (what the testbed costs without the
-  controller's own arithmetic) and the plain dm_control loop (``environment.step``);
+  controller's own arithmetic);
+* the **dm_control environment's overhead** per vehicle: ``environment.step`` (action mapping,
+  physics, measurement, observation) against bare ``mj_step`` of the same physics steps, on a
+  validation pattern, timed segment by segment back to back (``experiments/bench_physics.py``);
 * **ideal-model runs per second** (``envs.kinematic``, the default controller, parallel parking);
 * **memory** of a 60 s physics run with recording, each in a fresh process: resident set size
   before and after the run and the process's peak (``/proc/self/status``), and the peak of the
@@ -97,6 +100,8 @@ class BenchConfig:
         vehicles: the MuJoCo vehicles benchmarked.
         speed_horizon: simulated seconds of each timed closed-loop run.
         speed_repeats: interleaved repetitions of each timing (the fastest is kept).
+        env_overhead_seconds: timing per vehicle of the dm_control environment's overhead
+            over bare ``mj_step`` (``experiments/bench_physics.py``).
         memory_seconds: simulated seconds of the memory run (60 s in the issue).
         memory_vehicles: vehicles whose memory run is measured.
         ideal_seconds: wall seconds spent counting ideal-model runs per vehicle.
@@ -112,6 +117,7 @@ class BenchConfig:
     vehicles: tuple[str, ...] = VEHICLES
     speed_horizon: float = 30.0
     speed_repeats: int = 5
+    env_overhead_seconds: float = 3.0
     memory_seconds: float = 60.0
     memory_vehicles: tuple[str, ...] = VEHICLES
     ideal_seconds: float = 1.0
@@ -124,7 +130,8 @@ class BenchConfig:
     def quick(cls, **changes: Any) -> "BenchConfig":
         """A configuration for a check in about a minute: parallel parking only, shorter
         timings, the memory run for the car only."""
-        base = dict(speed_horizon=10.0, speed_repeats=3, memory_vehicles=("fwd_car",),
+        base = dict(speed_horizon=10.0, speed_repeats=3, env_overhead_seconds=1.0,
+                    memory_vehicles=("fwd_car",),
                     ideal_seconds=0.3, cases="parallel")
         return cls(**{**base, **changes})
 
@@ -136,7 +143,8 @@ class BenchConfig:
                              f"{', '.join(VEHICLES)}")
         if self.cases not in ("all", "parallel"):
             raise ValueError(f"cases must be 'all' or 'parallel', got {self.cases!r}")
-        for name in ("speed_horizon", "memory_seconds", "ideal_seconds", "t_final",
+        for name in ("speed_horizon", "env_overhead_seconds", "memory_seconds",
+                     "ideal_seconds", "t_final",
                      "wall_limit"):
             value = getattr(self, name)
             if name == "t_final" and value is None:
@@ -262,9 +270,8 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
 
     Each repetition times, in this order, with a bare block before and after each: the rollout
     (``env.rollout``), the recorded run (``runner.run`` with a ``Recorder``: rollout, metrics,
-    ``.rrd`` file), the recorded run with the controller replaced by a :class:`Replay` of its
-    inputs, and ``environment.step`` fed the replayed inputs (the plain dm_control loop, no
-    samples kept). A ratio is a run's time over the mean of its two neighbouring bare blocks
+    ``.rrd`` file) and the recorded run with the controller replaced by a :class:`Replay` of
+    its inputs (the plain dm_control loop is ``experiments/bench_physics.py``). A ratio is a run's time over the mean of its two neighbouring bare blocks
     (so that a change of the machine's load between repetitions cancels) and the reported
     ratio is the median over the repetitions; the speeds are from the fastest repetition.
     The metrics (``runner.measure``) and the recorder alone are timed on the reference run.
@@ -329,16 +336,7 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
         replay.reset(np.asarray(scenario.x0))
         return recorded(replay)
 
-    def dm_loop() -> tuple[float, float]:
-        def loop() -> None:
-            env.reset(scenario.x0)
-            step = env.environment.step
-            for cmd in replay.commands[:ticks]:
-                step(cmd.u)
-        return _timed_call(loop)
-
-    kinds = {"closed": rollout, "recorded": recorded, "replay_recorded": replayed,
-             "dm_env": dm_loop}
+    kinds = {"closed": rollout, "recorded": recorded, "replay_recorded": replayed}
     wall: dict[str, list[float]] = {k: [] for k in ("bare", *kinds)}
     cpu: dict[str, list[float]] = {k: [] for k in ("bare", *kinds)}
     ratio: dict[str, list[float]] = {k: [] for k in kinds}
@@ -393,7 +391,6 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
         "closed_loop_over_bare": med["recorded"],
         "rollout_over_bare": med["closed"],
         "testbed_over_bare": med["replay_recorded"],
-        "dm_env_step_over_bare": med["dm_env"],
         "cpu_closed_loop_over_bare": med_cpu["recorded"],
         "cpu_rollout_over_bare": med_cpu["closed"],
         "cpu_testbed_over_bare": med_cpu["replay_recorded"],
@@ -726,6 +723,11 @@ def run_bench(config: BenchConfig | None = None, quiet: bool = False,
         _log(f"speed: {v} ...", quiet)
         speed[v] = speed_figures(v, config.speed_horizon, config.speed_repeats)
     out["speed"] = speed
+    from experiments import bench_physics  # the dm_control environment's overhead (issue 5)
+    out["env_overhead"] = {}
+    for v in config.vehicles:
+        _log(f"env overhead: {v} ...", quiet)
+        out["env_overhead"][v] = bench_physics.bench_vehicle(v, config.env_overhead_seconds)
     out["ideal_runs_per_s"] = {}
     for v in config.vehicles:
         out["ideal_runs_per_s"][v] = ideal_runs_per_second(v, config.ideal_seconds)
@@ -770,16 +772,15 @@ def format_speed(results: dict) -> str:
     """The speed figures as Markdown tables."""
     lines = [
         "| vehicle | controller | ticks | bare mj_step steps/s | closed loop steps/s | "
-        "recorded steps/s | **recorded / bare** | rollout / bare | testbed / bare | "
-        "dm_control step / bare |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "recorded steps/s | **recorded / bare** | rollout / bare | testbed / bare |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for v, s in results.get("speed", {}).items():
         lines.append(
             f"| {v} | {s['controller']} | {s['control_ticks']} | {s['bare_steps_per_s']:,.0f} | "
             f"{s['closed_loop_steps_per_s']:,.0f} | {s['recorded_steps_per_s']:,.0f} | "
             f"**{s['closed_loop_over_bare']:.2f}** | {s['rollout_over_bare']:.2f} | "
-            f"{s['testbed_over_bare']:.2f} | {s['dm_env_step_over_bare']:.2f} |")
+            f"{s['testbed_over_bare']:.2f} |")
     lines += ["", "| vehicle | bare mj_step µs/tick | controller µs/tick | metrics µs/tick | "
                   "recorder µs/tick | .rrd MB | bare replays the run |",
               "|---|---|---|---|---|---|---|"]
@@ -787,6 +788,18 @@ def format_speed(results: dict) -> str:
         lines.append(f"| {v} | {s['bare_us_per_tick']:.1f} | {s['controller_us_per_tick']:.1f} | "
                      f"{s['metrics_us_per_tick']:.1f} | {s['recorder_us_per_tick']:.1f} | "
                      f"{s['rrd_bytes'] / 1e6:.2f} | {'yes' if s['bare_replays_run'] else 'NO'} |")
+    overhead = results.get("env_overhead", {})
+    if overhead:
+        lines += ["", "| vehicle | dm_control env, pattern | bare mj_step steps/s | "
+                      "env control steps/s | bare µs/tick | env µs/tick | **env / bare** | "
+                      "paired | same physics |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for v, r in overhead.items():
+            lines.append(
+                f"| {v} | {r['pattern']} | {r['bare_steps_per_s']:,.0f} | "
+                f"{r['env_control_steps_per_s']:,.0f} | {r['bare_us_per_tick']:.1f} | "
+                f"{r['env_us_per_tick']:.1f} | **{r['overhead_ratio']:.2f}** | "
+                f"{r['paired_ratio']:.2f} | {'yes' if r['same_physics'] else 'NO'} |")
     ideal = results.get("ideal_runs_per_s", {})
     if ideal:
         lines += ["", "| vehicle | ideal-model controller | runs/s | samples per run |",

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
 from envs import physics
 from envs.control import Command, ControllerFailure
-from envs.trajectory import CONTROLLER_FAILURE, CONVERGED, NAN, TIMEOUT
+from envs.trajectory import CONTROLLER_FAILURE, CONVERGED, NAN, SIMULATOR_INSTABILITY, TIMEOUT
 
 VEHICLES = physics.VEHICLES
 
@@ -95,6 +96,76 @@ def test_random_actions_two_seconds_no_warning_and_bit_identical(envs_by_name, n
     weight = env.physics.model.ptr.body_subtreemass[1] * 9.81
     share = 1.0 - (12.0 / 6 + 0.2) / 13.8 if name == "unicycle" else 1.0
     assert a.channels["contact_force"][0].sum() == pytest.approx(share * weight, rel=0.02)
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_a_control_tick_is_n_sub_steps_of_mj_step_and_measures_the_end_state(envs_by_name, name):
+    """The environment's split stepping (mj_step2, mj_step, mj_step1) steps the physics of
+    plain mj_step bit for bit, and what it measures (body poses, velocity sensors) is the
+    end state of the tick, as a fresh mj_forward there computes it."""
+    env = envs_by_name[name]
+    phys = env.physics
+    m, d = phys.model.ptr, phys.data.ptr
+    rng = np.random.default_rng(3)
+    actions = rng.uniform(0.5 * phys.input_low, 0.5 * phys.input_high, size=(60, env.system.m))
+    controls = []
+    plain_step = phys.step
+
+    def recording_step(nstep=1):
+        controls.append((d.ctrl.copy(), d.act.copy()))
+        plain_step(nstep)
+
+    x0 = np.zeros(env.system.n)
+    env.reset(x0)
+    phys.step = recording_step
+    try:
+        for a in actions:
+            env.environment.step(a)
+    finally:
+        del phys.step
+    end_qpos, end_qvel = d.qpos.copy(), d.qvel.copy()
+    end_xpos, end_sensors = d.xpos.copy(), d.sensordata.copy()
+    end_slip = phys.slip
+    fresh = mujoco.MjData(m)
+    mujoco.mj_copyData(fresh, m, d)
+    mujoco.mj_forward(m, fresh)
+    assert np.array_equal(fresh.xpos, end_xpos)
+    velocity = np.concatenate([phys._slip_along_idx, phys._slip_across_idx, phys._spin_idx])
+    assert np.array_equal(fresh.sensordata[velocity], end_sensors[velocity])
+    # the same physics, replayed with plain mj_step from the same start
+    env.reset(x0)
+    for c, a in controls:
+        d.ctrl[:] = c
+        d.act[:] = a
+        mujoco.mj_step(m, d, env.n_sub_steps)
+    assert len(controls) == 60
+    assert d.qpos.tobytes() == end_qpos.tobytes() and d.qvel.tobytes() == end_qvel.tobytes()
+    assert np.all(np.isfinite(end_slip))
+
+
+def test_a_blow_up_ends_the_run_as_a_simulator_instability(envs_by_name):
+    """A state MuJoCo rejects (here a NaN velocity written into the data mid-run) ends a
+    rollout with status simulator_instability naming the warning, and makes
+    environment.step raise dm_control's PhysicsError."""
+    from dm_control.rl import control
+
+    env = envs_by_name["unicycle"]
+
+    class Sabotage(_Const):
+        def __call__(self, t, x):
+            if t >= 0.5 - 1e-9:
+                env.physics.data.qvel[0] = math.nan
+            return super().__call__(t, x)
+
+    traj = env.rollout(Sabotage([0.0, 0.5]), np.zeros(3), 2.0, tol=-1.0)
+    assert traj.status == SIMULATOR_INSTABILITY
+    assert "BADQACC" in traj.reason or "BADQVEL" in traj.reason or "BADQPOS" in traj.reason
+    assert "t = 0.500" in traj.reason
+    assert traj.t[-1] == pytest.approx(0.5) and np.all(np.isfinite(traj.x))
+    env.reset(np.zeros(3))
+    env.physics.data.qvel[0] = math.nan
+    with pytest.raises(control.PhysicsError, match="Warning"):
+        env.environment.step(np.array([0.0, 0.5]))
 
 
 def test_out_of_range_action_is_clipped_and_reported(envs_by_name):

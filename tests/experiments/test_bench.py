@@ -14,7 +14,7 @@ import pytest
 import controllers
 import envs
 from controllers.baselines.reeds_shepp import reeds_shepp_length
-from experiments import bench, runner, scenarios
+from experiments import bench, bench_physics, runner, scenarios
 
 SPEED_KEYS = {"bare_steps_per_s", "closed_loop_steps_per_s", "recorded_steps_per_s",
               "closed_loop_over_bare"}
@@ -92,6 +92,25 @@ def test_speed_figures_step_the_same_physics_bare():
     assert out["bare_replays_run"] is True
     assert out["physics_steps"] == (10 + out["control_ticks"]) * 5  # settling 0.1 s + ticks
     assert all(out[k] > 0 for k in SPEED_KEYS)
+
+
+@pytest.mark.parametrize("vehicle", ["unicycle", "fire_truck"])
+def test_env_overhead_bench_times_the_same_physics_bare_and_through_the_env(vehicle):
+    """experiments/bench_physics.py (issue 5): the bare loop replays the environment's own
+    controls segment by segment from the recorded starts and ends in the environment's final
+    state exactly; all figures are positive and consistent with each other."""
+    out = bench_physics.bench_vehicle(vehicle, seconds=0.0, pattern="parking", segment=50)
+    assert out["same_physics"] is True
+    assert out["control_ticks"] == 1000 and out["n_sub_steps"] == 5 and out["rounds"] == 5
+    assert out["env_physics_steps_per_s"] == pytest.approx(5 * out["env_control_steps_per_s"])
+    assert out["overhead_ratio"] == pytest.approx(
+        out["env_us_per_tick"] / out["bare_us_per_tick"])
+    assert all(out[k] > 0 for k in ("bare_steps_per_s", "block_steps_per_s", "paired_ratio"))
+
+
+def test_env_overhead_bench_names_the_valid_patterns():
+    with pytest.raises(ValueError, match="figure_eight"):
+        bench_physics.bench_vehicle("unicycle", seconds=0.0, pattern="slalom")
 
 
 def test_config_rejects_unknown_vehicles_naming_the_valid_ones():
