@@ -199,13 +199,22 @@ class DriftFreeSystem:
         return np.array(self._G_scalar(*x), dtype=float)
 
     def G_batch(self, X: np.ndarray) -> np.ndarray:
-        """``G`` at many states: ``X`` of shape (N, n) gives an array (N, n, m)."""
+        """``G`` at many states: ``X`` of shape (N, n) gives an array (N, n, m).
+
+        Each entry of ``G`` is evaluated once over all N states with numpy (the expressions of
+        :meth:`G`; numpy's elementary functions may differ from ``math``'s in the last bit)."""
         if self._G_batch is None:
-            self._G_batch = sp.lambdify(self.symbols, self.G_sym, modules="numpy")
-        X = np.atleast_2d(np.asarray(X, dtype=float))
+            self._G_batch = sp.lambdify(self.symbols, self.G_sym.tolist(), modules="numpy")
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.ndim != 2 or X.shape[1] != self.n:
+            raise ValueError(f"{self.name}: states must have shape (N, {self.n}) "
+                             f"({', '.join(self.state_names)}), got {X.shape}")
         out = np.empty((X.shape[0], self.n, self.m))
-        for k, row in enumerate(X):
-            out[k] = self.G(row)
+        for i, row in enumerate(self._G_batch(*X.T)):
+            for j, entry in enumerate(row):
+                out[:, i, j] = entry  # a constant entry is a scalar: it broadcasts
         return out
 
     def f(self, x: np.ndarray | Sequence[float], u: np.ndarray | Sequence[float]) -> np.ndarray:

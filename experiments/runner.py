@@ -152,7 +152,7 @@ def _forward_speed(system: DriftFreeSystem, x: np.ndarray, u: np.ndarray) -> np.
     ``ẋ = G(x) u`` (thesis model); without a heading, the speed along the previous direction
     of motion is not defined, so the velocity vectors are returned for the caller."""
     ref = reference_point(system)
-    v = np.array([system.f(xk, uk) for xk, uk in zip(x, u)]) if len(x) else np.zeros((0, system.n))
+    v = np.einsum("kij,kj->ki", system.G_batch(x), u) if len(x) else np.zeros((0, system.n))
     if ref.heading is None or len(ref.position) != 2:
         return v[:, list(ref.position)] if ref.position else np.zeros((len(x), 0))
     th = x[:, ref.heading]

@@ -50,6 +50,22 @@ def test_numeric_G_equals_the_sympy_fields(name):
 
 
 @pytest.mark.parametrize("name", list(SPEC_SIZES))
+def test_batched_G_equals_G_state_by_state(name):
+    """G_batch (all states at once, numpy) is G at each state (math) to rounding, constant
+    entries included; a batch of the wrong width names the states."""
+    s = systems.get(name)
+    rng = np.random.default_rng(2)
+    X = np.array([_random_point(s, rng) for _ in range(40)])
+    batch = s.G_batch(X)
+    assert batch.shape == (40, s.n, s.m)
+    for x, Gx in zip(X, batch):
+        np.testing.assert_allclose(Gx, s.G(x), rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(s.G_batch(X[0]), s.G(X[0])[None], rtol=1e-14, atol=1e-14)
+    with pytest.raises(ValueError, match=s.state_names[0]):
+        s.G_batch(np.zeros((3, s.n + 1)))
+
+
+@pytest.mark.parametrize("name", list(SPEC_SIZES))
 def test_every_thesis_case_starts_inside_the_domain(name):
     s = systems.get(name)
     assert s.cases, f"{name} has no thesis case"
