@@ -57,9 +57,16 @@ def make_car_parallel(system: DriftFreeSystem, **params: Any) -> CarParallelPark
 # |x| <= 1 cm, inside the 2 cm / 1 deg parking threshold of issue 7.
 _SAMPLED_TOLERANCES = {"switch_tol": 0.002, "impasse_tol": 0.005, "disturbance_tol": 0.02,
                        "eps": 5.0e-5}
-UNICYCLE_SAMPLED = {**_SAMPLED_TOLERANCES, "input_bounds": (0.2, 0.3)}
+UNICYCLE_SAMPLED = {**_SAMPLED_TOLERANCES, "input_bounds": (0.2, 0.3), "approach_time": 0.2,
+                    "approach_floor": 0.1}
 """Turn rate <= 0.2 rad/s: at 0.3 rad/s a latched Step-1 turn overshoots theta = 0 by ~1 deg
-(wheel torque limit while also driving) and Step 1 chatters on it (20 passes, failure)."""
+(wheel torque limit while also driving) and Step 1 chatters on it (20 passes, failure).
+approach_time = 0.2 s (floor 0.1), as for the car: even at the bounded rates the robot coasts
+past each Step-1 surface (about 0.01 rad of heading after a turn, 0.007 m after a drive,
+measured), and from starts a few centimetres off the parallel-parking case (x > 0, theta > 0)
+Step 1 then alternated between its two surfaces in a limit cycle of that size, wider than
+impasse_tol, until its pass bound failed the run (3 of 10 offset starts, docs/robustness.md).
+Slowing down over the last 0.2 s before each surface removes the overshoot."""
 CAR_ORIGINAL_SAMPLED = {**_SAMPLED_TOLERANCES, "input_bounds": (1.0, 0.3), "N": 10}
 """N = 10 repetitions of Subalgorithm 2: every repetition adds four sampled switches; with
 N = 30 the cycle is 3x longer for no gain in accuracy (N = 5 leaves y = 0.5 m unparked)."""

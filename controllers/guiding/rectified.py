@@ -122,6 +122,8 @@ PRACTICALITY_DEFAULTS: dict = {
     "disturbance_tol": 1e-7,
     "max_cycles": 50,
     "max_step1_passes": 20,
+    "approach_time": None,
+    "approach_floor": 0.1,
 }
 """The defaults of :class:`Practicalities` as registry parameters."""
 

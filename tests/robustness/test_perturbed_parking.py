@@ -20,8 +20,8 @@ mass            10 (10)              10 (10)
 wheel_radius    10 (10)              10 (10)
 actuator        10 (10)              10 (10)
 delay           10 (10)              10 (10)
-noise            8 (8)   finding     10 (10)
-initial          7 (7)   finding     10 (10)
+noise           10 (10)              10 (10)
+initial         10 (10)              10 (10)
 =============== ==================== ============================
 
 Thresholds. A cell measured at 10/10 must park at least 9/10: one run of margin for
@@ -29,13 +29,16 @@ platform float differences (the closest runs end at 1.1 cm and 0.8 deg, near the
 edge, and a switching-surface crossing can move by one control tick). A cell below 10/10 is
 a *finding*, not a threshold to meet: the test asserts the measured count within +-2 runs,
 so that a regression and a fix both fail the test (update ``MEASURED`` then, never widen the
-band). The findings, from the rows in docs/robustness/:
+band). There is no finding at present.
 
-* unicycle noise (2 timeouts): both end within 1 cm of the origin but with the heading
-  left at 2 and 28 deg (theta = 0.036, 0.494 rad): the noisy heading keeps the last guiding
-  step from settling.
-* unicycle initial (3 controller failures): "Step 1 did not reach the impasse set" from
-  some offset starts (up to 53 cm left) — the offset start is valid but the strategy gives up.
+The unicycle / ``guiding`` pair used to miss under noise (8: two timeouts with the heading
+left at 2 and 28 deg) and initial (7: three offset starts ended in "Step 1 did not reach the
+impasse set"). The cause: the robot coasts past each Step-1 surface (about 0.01 rad after a
+turn, 7 mm after a drive), so from starts with x > 0 and theta > 0 Step 1 alternated between its
+two surfaces in a limit cycle wider than ``impasse_tol`` until its pass bound failed the run.
+The fix is the car's: a slow approach to each surface (``approach_time`` 0.2 s, floor 0.1, in
+the unicycle's sampled defaults, controllers/guiding/chapter2.py). All its cells now park
+10/10 (worst: noise, 0.71 cm and 0.63 deg).
 
 fwd_car / guiding-parallel used to miss under mass (8), wheel_radius (0), actuator (1), delay
 (4), noise (0) and initial (0); the causes and the fixes (controllers/guiding/car.py,
@@ -66,7 +69,7 @@ PAIRS = (("unicycle", "guiding"), ("fwd_car", "guiding-parallel"))
 MEASURED: dict[tuple[str, str], dict[str, int]] = {
     ("unicycle", "guiding"): {
         "none": 10, "friction": 10, "wheel_friction": 10, "mass": 10, "wheel_radius": 10,
-        "actuator": 10, "delay": 10, "noise": 8, "initial": 7,
+        "actuator": 10, "delay": 10, "noise": 10, "initial": 10,
     },
     ("fwd_car", "guiding-parallel"): {
         "none": 10, "friction": 10, "wheel_friction": 10, "mass": 10, "wheel_radius": 10,
