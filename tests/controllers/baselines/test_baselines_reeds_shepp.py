@@ -118,3 +118,178 @@ def test_unwrapped_heading_is_parked_exactly_or_refused():
         controllers.make("fwd_car", "reeds-shepp"), np.array([0.0, 1.0, 0.5, 4.0]), 60.0,
         tol=1e-9)
     assert tr.status == "controller_failure" and "modulo 2 pi" in tr.reason
+
+
+# -- the tracking follower (Kanayama et al. 1990 on the Reeds-Shepp reference) -------------
+
+from controllers.baselines.reeds_shepp_follow import (  # noqa: E402
+    ReedsSheppFollower,
+    ReferenceSegment,
+    kanayama,
+)
+from envs import systems  # noqa: E402
+
+
+@pytest.mark.parametrize("v_r", [0.7, -0.7])
+def test_kanayama_lyapunov_identity_holds_forwards_and_backwards(v_r):
+    """V = (e_x^2 + e_y^2)/2 + (1 - cos e_th)/k_y decreases at the rate of Kanayama's proof,
+    V' = -k_x e_x^2 - |v_r| k_th sin^2 e_th / k_y, also on reverse references (the |v_r| of
+    the heading term). The error rates are those of the vehicle frame (their eq. of the error
+    dynamics), the vehicle and the reference both unicycles."""
+    k_x, k_y, k_th = 4.0, 16.0, 8.0
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        pose = tuple(rng.uniform(-2, 2, 3))
+        ref = tuple(rng.uniform(-2, 2, 3))
+        w_r = rng.uniform(-1, 1)
+        v, w, (e_x, e_y, e_th) = kanayama(pose, ref, v_r, w_r, k_x, k_y, k_th)
+        # e' from the kinematics of both: e = R(th)^T (p_r - p), e_th = th_r - th
+        de_x = w * e_y - v + v_r * math.cos(e_th)
+        de_y = -w * e_x + v_r * math.sin(e_th)
+        de_th = w_r - w
+        dV = e_x * de_x + e_y * de_y + math.sin(e_th) * de_th / k_y
+        expected = -k_x * e_x ** 2 - abs(v_r) * k_th * math.sin(e_th) ** 2 / k_y
+        assert dV == pytest.approx(expected, abs=1e-9)
+        assert dV <= 1e-12
+
+
+def test_kanayama_error_is_in_the_vehicle_frame():
+    # vehicle at the origin heading +y; reference 1 m ahead of it and 0.5 m to its right
+    v, w, (e_x, e_y, e_th) = kanayama((0.0, 0.0, HP), (0.5, 1.0, HP), 1.0, 0.0, 2.0, 3.0, 4.0)
+    assert (e_x, e_y, e_th) == pytest.approx((1.0, -0.5, 0.0), abs=1e-15)
+    assert v == pytest.approx(1.0 + 2.0 * 1.0) and w == pytest.approx(-1.5)
+
+
+def test_reference_segment_pose_is_the_arc_of_its_inputs():
+    seg = ReferenceSegment((0.3, -0.2, 0.4), -0.5, 0.5, 3.0, 0.0, "x")
+    # integrate x' = v cos th, y' = v sin th, th' = w finely and compare with the closed form
+    n = 30000
+    x, y, th = seg.start
+    h = seg.duration / n
+    for k in range(n):
+        tm = th + seg.omega * h / 2  # midpoint rule
+        x, y, th = x + h * seg.v * math.cos(tm), y + h * seg.v * math.sin(tm), th + seg.omega * h
+    assert seg.pose(seg.duration) == pytest.approx((x, y, th), abs=1e-9)
+
+
+@pytest.mark.parametrize("system", ["unicycle", "fwd_car"])
+def test_on_the_reference_the_feedback_is_the_reference_input(system):
+    """Started on its plan, the follower's first driving command is the reference input of
+    the first segment, held until min(t + dt_control, segment end)."""
+    sys_ = systems.get(system)
+    f = ReedsSheppFollower(sys_)
+    x0 = np.array([0.0, 2.0, -1.0]) if system == "unicycle" else np.array([0.0, 0.0, 0.5, 0.0])
+    pose = (x0[1], x0[2], x0[0] if system == "unicycle" else x0[3])
+    first = next(s for s in rs.shortest_path(pose).segments if abs(s.length) > 1e-14)
+    f.reset(x0)
+    cmd = f(0.0, x0)
+    if system == "fwd_car":  # steers at standstill to the arc's angle first
+        target = first.steer * math.atan(1.0)
+        assert cmd.phase == "steer" and cmd.input(0.0)[1] == 0.0
+        assert cmd.until == pytest.approx(abs(target) / 1.0)
+        x0 = x0.copy()
+        x0[0] = target
+        cmd = f(cmd.until, x0)
+        t = cmd.until - 0.01
+    else:
+        t = 0.0
+    v = math.copysign(1.0, first.length)
+    u = cmd.input(t)
+    if system == "unicycle":
+        assert u == pytest.approx([first.steer * v, v], abs=1e-15)
+    else:
+        assert u == pytest.approx([0.0, v], abs=1e-15)
+    assert cmd.until == pytest.approx(t + 0.01, abs=1e-15)
+
+
+def test_parked_vehicle_replans_only_beyond_the_hysteresis():
+    f = ReedsSheppFollower(systems.get("unicycle"), pos_tol=0.01, heading_tol=0.01,
+                           hysteresis=2.0)
+    f.reset(np.zeros(3))
+    assert f(0.0, np.array([0.0, 0.005, 0.0])).phase == "parked"   # inside the tolerance
+    assert f.plans == 0
+    cmd = f(1.0, np.array([0.0, 0.015, 0.0]))                        # pushed, within 2 x tol
+    assert cmd.phase == "parked" and not np.any(cmd.input(1.0)) and f.plans == 0
+    cmd = f(2.0, np.array([0.0, 0.025, 0.0]))                        # beyond: a new path
+    assert cmd.phase != "parked" and f.plans == 1 and np.any(cmd.input(2.0))
+
+
+def test_gives_up_after_max_plans_with_the_residual():
+    """A vehicle that never moves (the commands are ignored) exhausts its plans."""
+    f = ReedsSheppFollower(systems.get("unicycle"), max_plans=2)
+    x = np.array([0.0, 0.0, 0.5])
+    f.reset(x)
+    with pytest.raises(envs.control.ControllerFailure, match="2 paths planned"):
+        for k in range(100):
+            f(10.0 * k, x)
+
+
+def test_bad_parameters_are_named():
+    with pytest.raises(ValueError, match="k_y"):
+        controllers.make("unicycle", "reeds-shepp", k_y=0.0)
+    with pytest.raises(ValueError, match="hysteresis"):
+        controllers.make("fwd_car", "reeds-shepp", hysteresis=0.5)
+    with pytest.raises(ValueError, match="unicycle"):
+        ReedsSheppFollower(systems.get("trailer_robot"))
+
+
+@pytest.mark.parametrize("system", ["unicycle", "fwd_car"])
+def test_a_start_off_the_plan_is_tracked_back_and_parked(system):
+    """Ideal model: the follower plans from x0, then the vehicle is displaced 5 cm sideways
+    and 3 deg (the rollout starts there, reset keeps the plan): the tracking law brings it
+    back onto the path, and it parks exactly after at most one replan."""
+    sys_ = systems.get(system)
+    env = envs.make(system, "kinematic")
+    x0 = np.array([0.5, 2.0, -1.0]) if system == "unicycle" else np.array([0.0, 0.0, 1.0, 0.0])
+    hd = 0 if system == "unicycle" else 3
+
+    class Displaced(ReedsSheppFollower):
+        def reset(self, x, t0=0.0):  # plan from x0, not from the displaced start
+            super().reset(x0, t0)
+            self(t0, x0)
+
+    f = Displaced(sys_, pos_tol=1e-9, heading_tol=1e-9)
+    start = x0.copy()
+    start[hd] += math.radians(3.0)
+    start[2] += 0.05
+    tr = env.rollout(f, start, 60.0, tol=1e-8)
+    assert tr.status == "converged", tr.reason
+    e_y = tr.diagnostics["e_y"]
+    first = tr.diagnostics["plans"] == 1
+    # the lateral error of the first plan shrinks by more than 10x before its end
+    assert np.nanmax(np.abs(e_y[first][-20:])) < 0.1 * np.nanmax(np.abs(e_y[first][:5]))
+    assert np.nanmax(tr.diagnostics["plans"]) <= 2
+
+
+# -- physics (MuJoCo): parking within the project's threshold ------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("system,case", [("unicycle", "parallel"), ("fwd_car", "ch2-fig2.9")])
+def test_parks_on_physics_within_2cm_and_1deg(system, case):
+    """The sampled defaults park on MuJoCo within 2 cm / 1 deg in every variable (the
+    threshold of tests/robustness/test_nominal_parking.py). Measured (MuJoCo 4.0.1, 10 ms):
+    unicycle parallel 6.48 s, 2 plans, 6 cusps, 2.40 m (RS 1.92 m), max error 0.04 cm /
+    0.07 deg; fwd_car ch2-fig2.9 12.71 s, 2 plans, 5 cusps, 2.59 m, 0.04 cm / 0.04 deg."""
+    from experiments import runner, scenarios
+    from experiments.physics_parking_table import ANGLE_TOL, final_errors, within_threshold
+
+    sc = scenarios.resolve(system, case=case, controller="reeds-shepp", backend="mujoco",
+                           t_final=40.0, tol=ANGLE_TOL)
+    res = runner.execute(sc)
+    x = res.trajectory.x_final
+    errors = final_errors(system, x)
+    assert res.status == "converged", (res.reason, errors)
+    assert within_threshold(system, x), errors
+    assert res.metrics.t_converged is not None and res.metrics.t_converged < 20.0
+    assert float(np.nanmax(res.trajectory.diagnostics["plans"])) <= 3
+    assert res.metrics.cusps <= 10
+
+
+def test_car_at_the_goal_pose_straightens_its_wheels_before_parking():
+    f = ReedsSheppFollower(systems.get("fwd_car"))
+    x = np.array([0.3, 0.0, 0.0, 0.0])
+    f.reset(x)
+    cmd = f(0.0, x)
+    assert cmd.phase == "steer" and cmd.input(0.0) == pytest.approx([-1.0, 0.0])
+    assert cmd.until == pytest.approx(0.3)
+    assert f(0.3, np.zeros(4)).phase == "parked"
