@@ -6,7 +6,9 @@ exactly: the drift-free model ``x' = sum_i g_i(x) u_i`` (systems.md §0) is inte
 surface of a strategy (a :class:`~envs.control.Command` guard) is located by root finding on the
 integrator's dense output, so that the controller is asked again with the state *on* the
 surface, as in the thesis' switching rules (Chapters 2-3) and sampled/sinusoidal pieces
-(Chapter 4).
+(Chapter 4). A command's input may be a state feedback ``k(t, x)``: the closed loop
+``x' = G(x) k(t, x)`` of a continuous law (the smooth baselines, Remark 4.4's continuous
+interception) is then integrated as it is, not held between controller calls.
 
 Why the ``DOP853`` stepper and not ``solve_ivp`` around it: ``solve_ivp`` counts a step whose
 two ends both have an event value of exactly zero as a crossing (its test is ``g <= 0 <=
@@ -87,7 +89,7 @@ class _Event:
     """The earliest thing located inside one step."""
 
     t: float
-    kind: str  # "guard", "domain", "diverged"
+    kind: str  # "guard", "domain", "diverged", "converged"
     index: int = -1
 
 
@@ -116,9 +118,12 @@ class KinematicEnv:
     """The ideal-model world: a controller drives ``x' = G(x) u`` of a catalogued system.
 
     Math: between two controller calls the input is the command's ``u`` (a constant vector,
-    or a function ``u(t)`` of the absolute time), and the state follows
-    ``x' = G(x) u = sum_i g_i(x) u_i`` (systems.md §0), integrated with DOP853 at ``rtol`` /
-    ``atol``. A command ends at the first of
+    or a function ``u(t)`` of the absolute time) or its state feedback ``k(t, x)``, and the
+    state follows ``x' = G(x) u = sum_i g_i(x) u_i`` (systems.md §0), resp.
+    ``x' = G(x) k(t, x)``, integrated with DOP853 at ``rtol`` / ``atol``. A feedback should be
+    smooth along each command: a law with switching surfaces gives one command per piece, with
+    the surfaces as guards, so that the integrator never steps across a discontinuity. A
+    command ends at the first of
 
     * a guard crossing zero (a switching surface of the strategy), located in time by Brent's
       method on the dense output (about 1e-15 relative); the crossing time is appended to
@@ -142,7 +147,9 @@ class KinematicEnv:
     Stopping rules (status from ``envs.trajectory``):
 
     * ``converged``: ``||x - set_point|| <= tol``, checked at every command boundary (also
-      before the first call);
+      before the first call) and, inside a feedback command (which usually lasts until its
+      law has converged), located like a guard: the run ends at the first time ``||x -
+      set_point|| <= tol`` (rounded to the inside of the ball);
     * ``timeout``: ``t_final`` reached;
     * ``left_domain``: the domain margin ``min_k h_k(x)`` crosses zero, located like a guard;
       the reason names the violated constraint. Where ``G`` is singular on the boundary
@@ -153,7 +160,8 @@ class KinematicEnv:
     * ``diverged``: ``||x||`` crosses ``divergence_bound``, located like a guard;
     * ``nan``: a non-finite input or velocity (the state kept is the last finite one);
     * ``controller_failure``: the controller raised ``ControllerFailure`` (its message is the
-      reason), or it issued ``max_commands`` commands without the run ending otherwise (a
+      reason; also from a feedback ``k(t, x)`` during integration, keeping the last accepted
+      state), or it issued ``max_commands`` commands without the run ending otherwise (a
       strategy of the thesis parks in a bounded number of motions; one that needs more is
       failing, not the simulator);
     * ``stalled``: more than ``max_stalled`` consecutive commands each advancing time by less
@@ -165,7 +173,9 @@ class KinematicEnv:
     Recording: at every command start the sample ``(t, x, u(t), phase, diagnostics)``; the
     integrator's accepted steps inside the command (``record_steps``); with ``sample_dt``,
     samples on the grid ``t0 + k sample_dt`` from the dense output; and the final point, which
-    repeats the input, phase and diagnostics of the last command.
+    repeats the input, phase and diagnostics of the last command. The input recorded at a
+    sample is the command's input at that sample's ``(t, x)`` (``k(t, x)`` for a feedback) and
+    the diagnostics are ``command.diagnostics_at(t, x)``.
 
     A constant ``u == 0`` moves nothing (no drift), so such a command jumps straight to its
     end without integration.
@@ -285,7 +295,10 @@ class KinematicEnv:
             run.builder.n_commands += 1
             run.last_command = cmd
             t_start = run.t
-            stop = self._hold(cmd, run, t_final)
+            try:
+                stop = self._hold(cmd, run, t_final, tol)
+            except ControllerFailure as exc:  # raised by a feedback k(t, x) along the command
+                return _Stop(CONTROLLER_FAILURE, str(exc) or type(exc).__name__)
             if stop is not None:
                 return stop
             if run.t - t_start < self.stall_time:
@@ -301,10 +314,11 @@ class KinematicEnv:
                 run.stalled_phases.clear()
 
     # -- one command -----------------------------------------------------------------------
-    def _hold(self, cmd: Command, run: _RunState, t_final: float) -> _Stop | None:
+    def _hold(self, cmd: Command, run: _RunState, t_final: float,
+              tol: float) -> _Stop | None:
         """Integrate under ``cmd`` from ``run.t`` to its end; ``None`` if the loop goes on."""
         t, x = run.t, run.x
-        u0 = self._input(cmd, t)
+        u0 = self._input(cmd, t, x)
         self._append(run, t, x, u0, cmd)
         if not np.all(np.isfinite(u0)):
             return _Stop(NAN, f"input {u0.tolist()} of phase {cmd.phase!r} is not finite at "
@@ -332,7 +346,8 @@ class KinematicEnv:
         try:
             solver = DOP853(fun, t, x, t_end, max_step=self.max_step, rtol=self.rtol,
                             atol=self.atol)
-            return self._integrate(solver, cmd, guards, run, t_end)
+            return self._integrate(solver, cmd, guards, run, t_end,
+                                   tol if cmd.is_feedback else None)
         except _NonFinite as exc:
             return _Stop(NAN, f"non-finite {exc.what} at t = {exc.t:.9g} in phase "
                               f"{cmd.phase!r}")
@@ -341,8 +356,11 @@ class KinematicEnv:
                 run.n_fev += solver.nfev
 
     def _integrate(self, solver: DOP853, cmd: Command, guards: list[_GuardState],
-                   run: _RunState, t_end: float) -> _Stop | None:
-        """Step until the command ends; ``run`` holds the last accepted (or located) state."""
+                   run: _RunState, t_end: float, tol: float | None) -> _Stop | None:
+        """Step until the command ends; ``run`` holds the last accepted (or located) state.
+
+        ``tol``: locate convergence inside the command (feedback commands), else ``None``.
+        """
         n_tiny = 0
         while True:
             message = solver.step()
@@ -361,7 +379,7 @@ class KinematicEnv:
                 run.t, run.x = tb, yb.copy()
                 return self._crawl_stop(cmd, run, f"{n_tiny} steps shorter than "
                                                   f"{_TINY_STEP:g} s")
-            event, dense = self._locate(solver, guards, ta, tb, yb)
+            event, dense = self._locate(solver, guards, ta, tb, yb, tol)
             if self.sample_dt is not None:
                 if dense is None:
                     dense = solver.dense_output()
@@ -377,11 +395,22 @@ class KinematicEnv:
                 run.t = t_end
                 return None
             if self.record_steps:
-                self._append(run, tb, run.x, self._input(cmd, tb), cmd)
+                self._append(run, tb, run.x, self._input(cmd, tb, run.x), cmd)
 
     def _rhs(self, cmd: Command, u0: np.ndarray) -> Callable[[float, np.ndarray], np.ndarray]:
         G = self.system.G
-        if cmd.time_varying:
+        if cmd.is_feedback:
+            feedback = cmd.feedback
+
+            def fun(t: float, y: np.ndarray) -> np.ndarray:
+                u = np.asarray(feedback(t, y), dtype=float)
+                if not np.all(np.isfinite(u)):
+                    raise _NonFinite(t, f"feedback input {u.tolist()} at x = {y.tolist()}")
+                f = G(y) @ u
+                if not np.all(np.isfinite(f)):
+                    raise _NonFinite(t, f"velocity G(x) u = {f.tolist()} at x = {y.tolist()}")
+                return f
+        elif cmd.time_varying:
             law = cmd.input
 
             def fun(t: float, y: np.ndarray) -> np.ndarray:
@@ -403,8 +432,8 @@ class KinematicEnv:
 
         return fun
 
-    def _input(self, cmd: Command, t: float) -> np.ndarray:
-        u = cmd.input(t)
+    def _input(self, cmd: Command, t: float, x: np.ndarray) -> np.ndarray:
+        u = cmd.input(t, x)
         if u.shape != (self.system.m,):
             raise ValueError(
                 f"{self.system.name}: command of phase {cmd.phase!r} gives an input of shape "
@@ -415,8 +444,10 @@ class KinematicEnv:
 
     # -- events ----------------------------------------------------------------------------
     def _locate(self, solver: DOP853, guards: list[_GuardState], ta: float, tb: float,
-                yb: np.ndarray) -> tuple[_Event | None, Callable | None]:
-        """The earliest guard crossing, domain exit or divergence inside ``(ta, tb]``."""
+                yb: np.ndarray, tol: float | None = None
+                ) -> tuple[_Event | None, Callable | None]:
+        """The earliest guard crossing, domain exit, divergence or (with ``tol``) entry into
+        the ball ``||x - set_point|| <= tol`` inside ``(ta, tb]``."""
         sys = self.system
         dense = None
         best: _Event | None = None
@@ -457,6 +488,11 @@ class KinematicEnv:
             dense = dense if dense is not None else solver.dense_output()
             earlier(_Event(self._root(lambda y: bound - float(np.linalg.norm(y)), dense, ta, tb,
                                       1), "diverged"))
+        if tol is not None:
+            x_set = sys.set_point
+            if float(np.linalg.norm(yb - x_set)) <= tol:
+                dense = dense if dense is not None else solver.dense_output()
+                earlier(_Event(self._entry(dense, x_set, tol, ta, tb), "converged"))
         return best, dense
 
     @staticmethod
@@ -479,6 +515,24 @@ class KinematicEnv:
             return ta
         return brentq(h, ta, tb, xtol=1e-300, rtol=4 * _EPS, maxiter=200)
 
+    def _entry(self, dense: Callable, x_set: np.ndarray, tol: float, ta: float,
+               tb: float) -> float:
+        """The first time in ``(ta, tb]`` with ``||x - x_set|| <= tol`` (inside at ``tb``):
+        Brent's root of ``||x - x_set|| - tol``, moved forward until the state is inside by a
+        few ulps, so that a converged run ends with its final state in the ball whichever way
+        the norm is rounded (``np.linalg.norm`` of a vector and along an axis differ there)."""
+        inside = tol * (1.0 - 16 * _EPS)
+
+        def dist(t: float) -> float:
+            return float(np.linalg.norm(np.asarray(dense(t), dtype=float) - x_set)) - inside
+
+        t = self._root(lambda y: float(np.linalg.norm(y - x_set)) - tol, dense, ta, tb, 1)
+        step = 4 * _EPS * max(1.0, abs(t))
+        while t < tb and dist(t) > 0.0:
+            t = min(tb, t + step)
+            step *= 2.0
+        return t
+
     def _crawl_stop(self, cmd: Command, run: _RunState, what: str) -> _Stop:
         """The integrator cannot go on from ``run.x``: a singular boundary or an instability."""
         margin = self.system.margin(run.x)
@@ -494,6 +548,11 @@ class KinematicEnv:
             return None
         if event.kind == "domain":
             return _Stop(LEFT_DOMAIN, self._domain_reason(run.x, run.t, cmd))
+        if event.kind == "converged":
+            err = float(np.linalg.norm(run.x - self.system.set_point))
+            tol = run.builder.meta["tol"]
+            return _Stop(CONVERGED, f"||x - x_set|| = {err:.3g} <= tol = {tol:g} at t = "
+                                    f"{run.t:.6g} (inside the feedback of phase {cmd.phase!r})")
         norm = float(np.linalg.norm(run.x))
         return _Stop(DIVERGED, f"||x|| = {norm:.6g} reached divergence_bound = "
                                f"{self.divergence_bound:g} at t = {run.t:.9g} in phase "
@@ -511,7 +570,7 @@ class KinematicEnv:
     # -- recording -------------------------------------------------------------------------
     def _append(self, run: _RunState, t: float, x: np.ndarray, u: np.ndarray,
                 cmd: Command) -> None:
-        run.builder.append(t, x, u, cmd.phase, cmd.diagnostics)
+        run.builder.append(t, x, u, cmd.phase, cmd.diagnostics_at(t, x))
         run.last_sample_t = t
 
     def _append_grid(self, run: _RunState, dense: Callable, ta: float, t_stop: float,
@@ -524,8 +583,8 @@ class KinematicEnv:
         for k in range(max(k0, 0), k1 + 1):
             tk = t0 + k * dt
             if ta < tk < t_stop and tk > run.last_sample_t:
-                self._append(run, tk, np.asarray(dense(tk), dtype=float), self._input(cmd, tk),
-                             cmd)
+                xk = np.asarray(dense(tk), dtype=float)
+                self._append(run, tk, xk, self._input(cmd, tk, xk), cmd)
 
     def _append_final(self, run: _RunState) -> None:
         if run.t == run.last_sample_t:
@@ -534,8 +593,13 @@ class KinematicEnv:
         if cmd is None:
             run.builder.append(run.t, run.x, np.zeros(self.system.m), "", {})
         else:
-            run.builder.append(run.t, run.x, np.asarray(cmd.input(run.t), dtype=float),
-                               cmd.phase, cmd.diagnostics)
+            try:
+                u = np.asarray(cmd.input(run.t, run.x), dtype=float)
+                diagnostics = cmd.diagnostics_at(run.t, run.x)
+            except ControllerFailure:
+                # A feedback that failed along its command has no input at the state kept.
+                u, diagnostics = np.full(self.system.m, np.nan), cmd.diagnostics
+            run.builder.append(run.t, run.x, u, cmd.phase, diagnostics)
         run.last_sample_t = run.t
 
 

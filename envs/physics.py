@@ -749,7 +749,7 @@ class VehicleEnv:
         """Run ``controller`` on the vehicle from ``x0`` until convergence or ``t_final``.
 
         The controller is called every control tick with the measured state; its command's
-        ``input(t)`` is applied for the tick (guards and ``until`` are ignored, see
+        ``input(t, x)`` (at the tick's time and measured state) is applied for the tick (guards and ``until`` are ignored, see
         ``envs.control``). Stops with ``converged`` once ``||x|| <= tol`` has held for
         ``convergence_hold`` seconds, ``timeout`` at ``t_final``, ``left_domain`` when the state
         leaves the model's domain, ``nan``, ``simulator_instability`` (a MuJoCo warning, named),
@@ -812,7 +812,7 @@ class VehicleEnv:
                     break
                 n_commands += 1
                 phase, diag = cmd.phase, dict(cmd.diagnostics)
-                u = cmd.input(t)
+                u = cmd.input(t, x)
                 ul = u.tolist() if u.shape == (m,) else None
                 if ul is None or not all(map(isfinite, ul)):
                     status, reason = NAN, (f"controller input {np.ravel(u).tolist()} at t = {t:.3f} "

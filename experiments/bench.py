@@ -418,7 +418,7 @@ class _TimedController:
         start = time.perf_counter()
         try:
             cmd = self.controller(t, x)
-            cmd.input(t)
+            cmd.input(t, x)
         finally:
             self.seconds += time.perf_counter() - start
             self.calls += 1

@@ -354,8 +354,11 @@ class PerturbedLoop:
         return out
 
     def __call__(self, t: float, x: np.ndarray) -> Command:
-        cmd = self.inner(t, self.measured(x))
-        self._history.append(cmd.input(t).copy())
+        seen = self.measured(x)
+        cmd = self.inner(t, seen.copy())
+        # c_k: the command's input at t_k; a state feedback is evaluated at the state the
+        # inner controller saw (the sensor's), as the physics loop does with its measurement.
+        self._history.append(cmd.input(t, seen).copy())
         h = self.period
         # Within the tick the delayed signal is the older command first, then the newer one.
         older, newer = self._delayed(self._whole + 1), self._delayed(self._whole)

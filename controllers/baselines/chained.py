@@ -1,5 +1,5 @@
-"""Chained-form coordinates of the unicycle and of the kinematic car, and a sampled feedback
-that runs a chained-form law on the physical vehicle.
+"""Chained-form coordinates of the unicycle and of the kinematic car, and the feedback that
+runs a chained-form law on the physical vehicle (continuously, or sampled and held).
 
 The chained form with two inputs (Murray and Sastry 1993, IEEE TAC 38(5), §IV; spec
 systems.md §2) is ``z1' = u1, z2' = u2, z_k' = z_{k-1} u1 (k >= 3)``. The peer baselines
@@ -32,10 +32,15 @@ from envs.control import Command, ControllerFailure
 from envs.systems import DriftFreeSystem
 
 __all__ = ["ChainedForm", "chained_form", "chained_velocity", "ChainedFeedback",
-           "SUPPORTED", "DEFAULT_DT_CONTROL", "CAR_WHEELBASE"]
+           "SUPPORTED", "DEFAULT_DT_CONTROL", "CAR_WHEELBASE", "SAMPLINGS"]
 
 DEFAULT_DT_CONTROL = 0.01
-"""Default hold time [s] of a smooth chained-form law (zero-order hold between calls)."""
+"""Default hold time [s] of a smooth law in its ``"held"`` variant (zero-order hold between
+calls)."""
+
+SAMPLINGS = ("continuous", "held")
+"""How a smooth law reaches the ideal model: ``"continuous"``, a state feedback
+``k(t, x)`` integrated as it is; ``"held"``, the law at each call held for ``dt_control``."""
 
 CAR_WHEELBASE = 1.0
 """Wheelbase l [m] of the catalogued fwd_car (systems.md §4)."""
@@ -161,39 +166,60 @@ ChainedLaw = Callable[[float, np.ndarray], tuple[np.ndarray, dict[str, float]]]
 
 
 class ChainedFeedback:
-    """A chained-form feedback ``u = k(s, z)`` run on a vehicle as a sampled-data controller.
+    """A chained-form feedback ``u = k(s, z)`` run on a vehicle.
 
-    At each call at time ``t`` with the measured state ``x`` it computes ``z = T(x)``, the
-    chained input ``u = k(t - t0, z)`` and the vehicle input ``v = B(x)^{-1} u`` of the chart,
-    and holds ``v`` constant until ``t + dt_control`` (zero-order hold). On the ideal model
-    this is the sample-and-hold implementation of the continuous law with period
-    ``dt_control``; on the physics backend the controller is called at its own rate and
-    ``until`` is ignored. Outside the chart (the car at ``|theta| >= pi/2``) it raises
-    :class:`ControllerFailure`.
+    The vehicle input at time ``t`` and state ``x`` is ``v = B(x)^{-1} k(t - t0, T(x))``
+    (``z = T(x)`` and ``B`` of the chart). With ``sampling="continuous"`` (default) a call
+    issues that map as a state feedback with no time limit, so the ideal model integrates the
+    continuous closed loop ``x' = G(x) v(t, x)``; with ``"held"`` a call computes ``v`` at the
+    measured state and holds it until ``t + dt_control`` (the sample-and-hold implementation
+    with period ``dt_control``). On the physics backend the controller is called at its own
+    rate and ``until`` is ignored: both variants apply ``v`` at the measured state each tick.
+    Outside the chart (the car at ``|theta| >= pi/2``) it raises :class:`ControllerFailure`
+    (at a call, or from the feedback while the ideal model integrates it).
     """
 
     def __init__(self, system: DriftFreeSystem, law: ChainedLaw, phase: str,
-                 dt_control: float = DEFAULT_DT_CONTROL) -> None:
+                 dt_control: float = DEFAULT_DT_CONTROL,
+                 sampling: str = "continuous") -> None:
         if not dt_control > 0.0 or not math.isfinite(dt_control):
             raise ValueError(f"dt_control must be a positive finite time, got {dt_control!r}")
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"unknown sampling {sampling!r}; valid: {', '.join(SAMPLINGS)}")
         self.system = system
         self.form = chained_form(system)
         self.law = law
         self.phase = phase
         self.dt_control = float(dt_control)
+        self.sampling = sampling
         self.t0 = 0.0
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         self.t0 = float(t0)
 
-    def __call__(self, t: float, x: np.ndarray) -> Command:
-        x = np.asarray(x, dtype=float)
+    def _evaluate(self, t: float, x: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
+        """The vehicle input ``v(t, x)`` and the law's diagnostics."""
         if not self.form.valid(x):
             raise ControllerFailure(
                 f"{self.system.name}: state {np.round(x, 6).tolist()} is outside the "
                 f"chained-form chart (needs |theta| < pi/2 and |phi| < pi/2)")
         z = self.form.to_chained(x)
         u, diagnostics = self.law(t - self.t0, z)
-        v = self.form.physical_input(x, np.asarray(u, dtype=float))
-        return Command(u=v, phase=self.phase, diagnostics=diagnostics,
-                       until=t + self.dt_control)
+        return self.form.physical_input(x, np.asarray(u, dtype=float)), diagnostics
+
+    def input(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The vehicle input ``v(t, x)`` of the law (the state feedback of a command)."""
+        return self._evaluate(t, np.asarray(x, dtype=float))[0]
+
+    def diagnostics(self, t: float, x: np.ndarray) -> dict[str, float]:
+        """The law's diagnostics at ``(t, x)``."""
+        return self._evaluate(t, np.asarray(x, dtype=float))[1]
+
+    def __call__(self, t: float, x: np.ndarray) -> Command:
+        x = np.asarray(x, dtype=float)
+        v, diagnostics = self._evaluate(t, x)
+        if self.sampling == "held":
+            return Command(u=v, phase=self.phase, diagnostics=diagnostics,
+                           until=t + self.dt_control)
+        return Command(feedback=self.input, phase=self.phase, diagnostics=diagnostics,
+                       diagnose=self.diagnostics)

@@ -28,8 +28,9 @@ The car (4-state chained form, dilation (1, 1, 2, 3),
 power-form Pomet law of ``time_varying`` (``u_h = rho u(t, Delta_{1/rho} z)``). The paper's
 sufficient conditions for the modified law were not verified; its rho-exponential stability
 is measured (the same rate from every start, as homogeneity implies) and is slow:
-about 0.02 /s with the defaults ``k = 3, omega = 2`` (the best of our scan with k <= 3,
-omega <= 2; larger oscillation amplitudes made it unstable). See docs/baselines.md.
+about 0.017 /s for the continuous law with the defaults ``k = 3, omega = 2`` (0.020 /s with
+a 0.05 s hold; the defaults were the best of our scan with k <= 3, omega <= 2, made with the
+hold; larger oscillation amplitudes made it unstable). See docs/baselines.md.
 """
 
 from __future__ import annotations
@@ -101,15 +102,19 @@ def homogeneous_law(s: float, z: np.ndarray, k: float = 1.0,
 
 
 def make_homogeneous(system: DriftFreeSystem, k: float = 1.0, omega: float = 1.0,
-                     dt_control: float = DEFAULT_DT_CONTROL) -> ChainedFeedback:
+                     dt_control: float = DEFAULT_DT_CONTROL,
+                     sampling: str = "continuous") -> ChainedFeedback:
     """M'Closkey-Murray homogeneous feedback on ``system``'s chained form.
 
     Args:
         k: feedback gain (> 0); omega: frequency [rad/s] (> 0) (registry defaults: 1, 1
             for 3 states, the paper's example; 3, 2 for the car, from our scan).
-        dt_control: zero-order-hold period [s]. The sampled closed loop is homogeneous too
-            (the one-period map commutes with the dilation, because the fields are of degree
-            zero and the held inputs of degree one), so the hold keeps the rate class.
+        dt_control: zero-order-hold period [s] of the ``"held"`` variant. The sampled
+            closed loop is homogeneous too (the one-period map commutes with the dilation,
+            because the fields are of degree zero and the held inputs of degree one), so the
+            hold keeps the rate class.
+        sampling: ``"continuous"`` (the law as a state feedback ``k(t, x)``, integrated as
+            it is on the ideal model) or ``"held"`` (sample-and-hold at ``dt_control``).
     """
     n = chained_form(system).n
     if not (k > 0 and omega > 0):
@@ -119,7 +124,7 @@ def make_homogeneous(system: DriftFreeSystem, k: float = 1.0, omega: float = 1.0
         law = lambda s, z: homogeneous_law(s, z, k, omega)  # noqa: E731
     else:
         law = modify(lambda s, z: pomet_power_law(s, z, k, omega), WEIGHTS_4)
-    return ChainedFeedback(system, law, "homogeneous", dt_control)
+    return ChainedFeedback(system, law, "homogeneous", dt_control, sampling)
 
 
 _SECTION = ("M'Closkey & Murray (1997) IEEE TAC 42(5):614-628, homogeneous modification "
@@ -129,7 +134,8 @@ ENTRIES = [
     ControllerSpec(system=name, name="homogeneous", family="baseline", section=_SECTION,
                    summary="homogeneous time-periodic chained-form feedback; rho-exponential",
                    factory=make_homogeneous,
-                   defaults={"k": k, "omega": omega, "dt_control": DEFAULT_DT_CONTROL})
+                   defaults={"k": k, "omega": omega, "dt_control": DEFAULT_DT_CONTROL,
+                             "sampling": "continuous"})
     for name, k, omega in (("unicycle_chained", 1.0, 1.0), ("unicycle", 1.0, 1.0),
                            ("fwd_car", 3.0, 2.0))
 ]

@@ -37,8 +37,15 @@ same law gives ``(u_b, omega_b)`` and we apply ``(-u_b, omega_b)``. The speed is
 ``|alpha| = pi/2`` (zero there); the turn rate jumps, but both sides push the state away from
 the surface, so it is crossed at most once per approach and no chattering occurs.
 
-The state is ``(theta_vehicle, x, y)`` (catalogue ``unicycle``, inputs (turn rate, speed));
-the law is computed from the measured state at every call and held for ``dt_control``.
+The state is ``(theta_vehicle, x, y)`` (catalogue ``unicycle``, inputs (turn rate, speed)).
+Sampling (``sampling``): ``"continuous"`` (default) issues the law itself as a state feedback
+``k(x)`` (``envs.control.Command.feedback``), so the ideal model integrates the continuous
+closed loop of the paper; the branch (forward / backward) is fixed per command and the
+reversing surface ``cos(alpha) = 0`` is the command's guard, written smoothly as
+``-(x cos(phi) + y sin(phi))`` (``e cos(alpha)``), so the switch lands on it and the
+integrator never steps across the jump of the turn rate. ``"held"`` is the sample-and-hold
+variant: the law at the measured state, held for ``dt_control``. On the physics backend both
+give the same input at every tick (the law at the measured state).
 A car-like extension faithful to a paper (steering angle as a state) is not implemented:
 we found none we could cite exactly, so ``fwd_car`` has no ``polar`` entry.
 """
@@ -54,7 +61,11 @@ from controllers.registry import ControllerSpec
 from envs.control import Command
 from envs.systems import DriftFreeSystem
 
-__all__ = ["wrap", "polar_coordinates", "aicardi_law", "PolarController", "ENTRIES"]
+__all__ = ["wrap", "polar_coordinates", "aicardi_law", "reversing_surface", "PolarController",
+           "SAMPLINGS", "ENTRIES"]
+
+SAMPLINGS = ("continuous", "held")
+"""How the law reaches the ideal model: as a state feedback, or held for ``dt_control``."""
 
 
 def wrap(a: float) -> float:
@@ -81,12 +92,22 @@ def aicardi_law(e: float, alpha: float, theta: float, gamma: float, k: float,
     return u, omega
 
 
+def reversing_surface(x: np.ndarray) -> float:
+    """``e cos(alpha) = -(x cos(phi) + y sin(phi))``: the goal's distance ahead of the vehicle,
+    positive when the goal is in front, zero on the reversing surface ``|alpha| = pi/2``;
+    smooth in the state (no wrapping)."""
+    phi, px, py = x
+    return -(float(px) * math.cos(float(phi)) + float(py) * math.sin(float(phi)))
+
+
 class PolarController:
-    """Aicardi et al. (1995) feedback for ``unicycle``, held for ``dt_control`` per call."""
+    """Aicardi et al. (1995) feedback for ``unicycle``: a continuous state feedback
+    (``sampling="continuous"``) or held for ``dt_control`` per call (``"held"``)."""
 
     def __init__(self, system: DriftFreeSystem, gamma: float = 1.0, k: float = 3.0,
                  h: float = 2.0, reverse: bool = True,
-                 dt_control: float = DEFAULT_DT_CONTROL) -> None:
+                 dt_control: float = DEFAULT_DT_CONTROL,
+                 sampling: str = "continuous") -> None:
         if system.name != "unicycle":
             raise ValueError(f"the polar law is for 'unicycle', not {system.name!r}")
         if not (gamma > 0 and k > 0 and h > 0):
@@ -94,28 +115,49 @@ class PolarController:
                              f"gamma={gamma!r}, k={k!r}, h={h!r}")
         if not dt_control > 0.0:
             raise ValueError(f"dt_control must be > 0, got {dt_control!r}")
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"unknown sampling {sampling!r}; valid: {', '.join(SAMPLINGS)}")
         self.gamma, self.k, self.h = float(gamma), float(k), float(h)
         self.reverse = bool(reverse)
         self.dt_control = float(dt_control)
+        self.sampling = sampling
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         pass  # a static feedback
 
-    def __call__(self, t: float, x: np.ndarray) -> Command:
+    def branch_input(self, x: np.ndarray, backward: bool) -> np.ndarray:
+        """The input ``(omega, u)`` of the forward or the backward (reversing) branch of the
+        law at the state ``x``."""
         e, alpha, theta = polar_coordinates(x)
-        backward = self.reverse and abs(alpha) > math.pi / 2
         if backward:
             # The virtual vehicle heads phi + pi towards a goal heading pi: relative to that
             # goal its heading is phi again, so theta_b = alpha_b + phi.
             alpha_b = wrap(alpha + math.pi)
             ub, omega = aicardi_law(e, alpha_b, alpha_b + float(x[0]), self.gamma, self.k,
                                     self.h)
-            u = -ub
-        else:
-            u, omega = aicardi_law(e, alpha, theta, self.gamma, self.k, self.h)
-        return Command(u=np.array([omega, u]), phase="backward" if backward else "forward",
-                       diagnostics={"e": e, "alpha": alpha, "theta": theta},
-                       until=t + self.dt_control)
+            return np.array([omega, -ub])
+        u, omega = aicardi_law(e, alpha, theta, self.gamma, self.k, self.h)
+        return np.array([omega, u])
+
+    def __call__(self, t: float, x: np.ndarray) -> Command:
+        x = np.asarray(x, dtype=float)
+        e, alpha, theta = polar_coordinates(x)
+        backward = self.reverse and abs(alpha) > math.pi / 2
+        phase = "backward" if backward else "forward"
+        diagnostics = {"e": e, "alpha": alpha, "theta": theta}
+        if self.sampling == "held":
+            return Command(u=self.branch_input(x, backward), phase=phase,
+                           diagnostics=diagnostics, until=t + self.dt_control)
+        # A static law: no time limit; the command ends on the reversing surface (where the
+        # branch changes) or when the run ends. Without reversing there is one branch.
+        return Command(feedback=lambda s, y: self.branch_input(y, backward), phase=phase,
+                       diagnostics=diagnostics, diagnose=_polar_diagnostics,
+                       guards=(reversing_surface,) if self.reverse else ())
+
+
+def _polar_diagnostics(t: float, x: np.ndarray) -> dict[str, float]:
+    e, alpha, theta = polar_coordinates(x)
+    return {"e": e, "alpha": alpha, "theta": theta}
 
 
 ENTRIES = [
@@ -127,6 +169,6 @@ ENTRIES = [
                 "(exponential near the goal)",
         factory=PolarController,
         defaults={"gamma": 1.0, "k": 3.0, "h": 2.0, "reverse": True,
-                  "dt_control": DEFAULT_DT_CONTROL},
+                  "dt_control": DEFAULT_DT_CONTROL, "sampling": "continuous"},
     )
 ]

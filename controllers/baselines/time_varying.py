@@ -103,25 +103,29 @@ def pomet_power_law(s: float, z: np.ndarray, k: float = 1.0,
 
 
 def make_time_varying(system: DriftFreeSystem, k: float = 1.0, omega: float = 1.0,
-                      dt_control: float = DEFAULT_DT_CONTROL) -> ChainedFeedback:
+                      dt_control: float = DEFAULT_DT_CONTROL,
+                      sampling: str = "continuous") -> ChainedFeedback:
     """Pomet-construction smooth time-varying feedback on ``system``'s chained form (3
     states: the chained construction; 4 states, the car: the power-form one).
 
     Args:
         k: feedback gain (> 0).
         omega: frequency of the periodic part [rad/s] (> 0).
-        dt_control: zero-order-hold period of the sampled implementation [s].
+        dt_control: zero-order-hold period of the ``"held"`` variant [s].
+        sampling: ``"continuous"`` (the law as a state feedback ``k(t, x)``, integrated as
+            it is on the ideal model) or ``"held"`` (sample-and-hold at ``dt_control``).
     """
     if not (k > 0 and omega > 0):
         raise ValueError(f"time-varying law needs k > 0 and omega > 0, got k={k!r}, "
                          f"omega={omega!r}")
     law = pomet_law if chained_form(system).n == 3 else pomet_power_law
-    return ChainedFeedback(system, lambda s, z: law(s, z, k, omega), "pomet", dt_control)
+    return ChainedFeedback(system, lambda s, z: law(s, z, k, omega), "pomet", dt_control,
+                           sampling)
 
 
 _SECTION = ("Pomet (1992) Syst. Control Lett. 18:147-158, construction u = ubar - k L_G V; "
             "chained form Murray-Sastry (1993)")
-_DEFAULTS = {"k": 1.0, "omega": 1.0, "dt_control": DEFAULT_DT_CONTROL}
+_DEFAULTS = {"k": 1.0, "omega": 1.0, "dt_control": DEFAULT_DT_CONTROL, "sampling": "continuous"}
 
 ENTRIES = [
     ControllerSpec(system=name, name="time-varying", family="baseline", section=_SECTION,

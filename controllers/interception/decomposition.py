@@ -354,7 +354,7 @@ class DecompositionController:
         z = self.ordering.to_chapter4(x)
         tol = 1e-9 * max(1.0, self.T)
         if self._period_end is not None and t < self._period_end - tol:
-            if self.records[-1].kind == "interception" and self.interception.mode == "continuous":
+            if self.records[-1].kind == "interception" and self.interception.mode != "held":
                 self._command = self._wrap(self.interception(t, z[: self.s1]), x, z, math.nan)
             return self._command
         if self.eps is None:  # called without reset
@@ -401,6 +401,11 @@ class DecompositionController:
         to_vehicle = self.ordering.to_vehicle_input
         label = self.steps[self._step][0]
         diag = {**self._diagnostics(x, z, error), "excursion": inner.diagnostics["excursion"]}
+        if inner.is_feedback:
+            # The S1 feedback (Remark 4.4) is a function of the S1 coordinates z[:s1].
+            to_chapter4, s1 = self.ordering.to_chapter4, self.s1
+            return Command(feedback=lambda t, y: to_vehicle(inner.input(t, to_chapter4(y)[:s1])),
+                           phase=label, diagnostics=diag, until=inner.until)
         return Command(u=lambda t: to_vehicle(inner.input(t)), phase=label, diagnostics=diag,
                        until=inner.until)
 
@@ -462,7 +467,8 @@ def build(vehicle: DriftFreeSystem, example: DecompositionExample, printed: bool
             fixed sinusoids (``interception-thesis``); otherwise the exact law, the default
             approximation and scaled sinusoids.
         T, k: interception period and gain (``a = k v``); ``feedback`` ``"C1"``/``"C2"``;
-            ``mode`` ``"held"``/``"continuous"`` (Remark 4.4); ``solver`` ``"closed_form"`` or
+            ``mode`` ``"held"``/``"continuous"``/``"sampled"`` (Remark 4.4, exact or re-evaluated
+            ``substeps`` times per period); ``solver`` ``"closed_form"`` or
             ``"numeric"`` (the generic TIP solver on the same ansatz).
         approximation: the ``S1`` approximation by name.
         sinusoid: ``"scaled"`` or ``"fixed"`` (default by ``printed``).

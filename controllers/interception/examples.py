@@ -181,7 +181,8 @@ def build(system: DriftFreeSystem, example: Chapter4Example, printed: bool = Fal
         printed: use the thesis' printed coefficients instead of the exact law.
         T, k: period and gain (``a = k v``).
         feedback: ``"C1"`` or ``"C2"``.
-        mode: ``"held"`` or ``"continuous"`` (Remark 4.4).
+        mode: ``"held"``, ``"continuous"`` (Remark 4.4, the exact law) or ``"sampled"`` (Remark 4.4
+            re-evaluated ``substeps`` times per period).
         solver: ``"closed_form"`` or ``"numeric"`` (generic solver, spec §6, same ansatz).
         on_model: drive the approximation's own (nilpotent) fields instead of the true ones.
         approximation: which nilpotent model (default: the example's).

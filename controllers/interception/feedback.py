@@ -9,8 +9,14 @@ the controller predicts that point by integrating the held extension and reports
 to the state actually reached as ``interception_error`` in the next command's diagnostics.
 
 ``mode="continuous"`` is Remark 4.4: the same periodic time functions, with ``a`` re-evaluated
-from the current state every ``T / substeps`` (the command contract carries inputs as functions
-of time only, so the re-evaluation is sampled finely instead of continuous).
+continuously from the current state, ``u(t, x) = w(v(x), t - t_n)``. Each period's command is
+that state feedback (``envs.control.Command.feedback``), so the ideal model integrates the
+continuous law exactly; ``until`` stays the period's end (where the next period's time
+functions start and its record is taken). ``mode="sampled"`` is the sampled implementation of
+the same law: ``a`` re-evaluated every ``T / substeps`` and held in between (what
+``"continuous"`` meant before the command contract had state feedbacks); ``substeps`` is used
+by this mode only. On the physics backend ``"continuous"`` gives the law at the measured state
+at every control tick.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from controllers.interception.tip import InputPlan, TIPFailure, TIPLaw
 from envs.control import Command, ControllerFailure
 from envs.systems import DriftFreeSystem
 
-MODES = ("held", "continuous")
+MODES = ("held", "continuous", "sampled")
 
 
 @dataclass
@@ -52,8 +58,9 @@ class InterceptionController:
         law: the TIP law on the model basis.
         to_model: matrix mapping extended controls (extension order) to model coefficients.
         T: the period.
-        mode: ``"held"`` (default) or ``"continuous"`` (Remark 4.4).
-        substeps: re-evaluations per period in the continuous mode.
+        mode: ``"held"`` (default), ``"continuous"`` (Remark 4.4, a state feedback) or
+            ``"sampled"`` (Remark 4.4 re-evaluated every ``T / substeps``).
+        substeps: re-evaluations per period in the sampled mode (unused by the others).
         predict: integrate the held extension each period for ``interception_error``.
     """
 
@@ -73,6 +80,8 @@ class InterceptionController:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"unknown mode {self.mode!r}; valid: {', '.join(MODES)}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
         if not self.T > 0:
             raise ValueError(f"the period T must be positive, got {self.T!r}")
         if abs(self.law.T - self.T) > 1e-12 * self.T:
@@ -108,12 +117,22 @@ class InterceptionController:
             return plan(t - t_start)
         return u
 
+    def _feedback_law(self, t_start: float):
+        """Remark 4.4: ``k(t, x) = w(v(x), t - t_start)``, the period's time functions with the
+        coefficients of the extended feedback at the current state."""
+        def k(t: float, x: np.ndarray) -> np.ndarray:
+            return self._plan(self.feedback(x))(t - t_start)
+        return k
+
+    def _feedback_diagnostics(self, t: float, x: np.ndarray) -> dict[str, float]:
+        return {"V": self.feedback.V(x)}
+
     def __call__(self, t: float, x: np.ndarray) -> Command:
         x = np.asarray(x, float)
         tol = 1e-9 * max(1.0, self.T)
         t_end = None if self._t_start is None else self._t_start + self.T
         if t_end is not None and t < t_end - tol:
-            if self.mode == "held" or t < self._sub_end - tol:
+            if self.mode != "sampled" or t < self._sub_end - tol:
                 return self._command
             return self._substep(t, x, t_end)
         return self._new_period(t, x, t_end, tol)
@@ -129,13 +148,17 @@ class InterceptionController:
         self._t_start = t
         plan = self._plan(a_ext)
         until = t + self.T
+        diagnostics = {"V": V, "interception_error": error, "excursion": plan.excursion()}
         if self.mode == "continuous":
+            self._command = Command(feedback=self._feedback_law(t), phase="interception",
+                                    diagnostics=diagnostics,
+                                    diagnose=self._feedback_diagnostics, until=until)
+            return self._command
+        if self.mode == "sampled":
             self._sub_end = min(t + self.T / self.substeps, until)
             until = self._sub_end
-        self._command = Command(
-            u=self._input_law(plan, t), phase="interception",
-            diagnostics={"V": V, "interception_error": error, "excursion": plan.excursion()},
-            until=until)
+        self._command = Command(u=self._input_law(plan, t), phase="interception",
+                                diagnostics=diagnostics, until=until)
         return self._command
 
     def _substep(self, t: float, x: np.ndarray, t_end: float) -> Command:

@@ -69,11 +69,39 @@ def test_unknown_system_names_the_valid_charts():
         chained_form("brockett")
 
 
-def test_feedback_holds_its_input_for_dt_control():
+def test_held_variant_holds_its_input_for_dt_control():
     sys = systems.get("unicycle")
-    fb = ChainedFeedback(sys, lambda s, z: (np.array([1.0, 0.0]), {}), "hold", dt_control=0.02)
+    fb = ChainedFeedback(sys, lambda s, z: (np.array([1.0, 0.0]), {}), "hold", dt_control=0.02,
+                         sampling="held")
     fb.reset(np.zeros(3), 1.0)
     cmd = fb(1.5, np.array([0.1, 0.2, 0.3]))
-    assert cmd.until == pytest.approx(1.52)
+    assert cmd.until == pytest.approx(1.52) and not cmd.is_feedback
     with pytest.raises(ValueError, match="dt_control"):
         ChainedFeedback(sys, lambda s, z: (np.zeros(2), {}), "x", dt_control=0.0)
+    with pytest.raises(ValueError, match="valid: continuous, held"):
+        ChainedFeedback(sys, lambda s, z: (np.zeros(2), {}), "x", sampling="sampled")
+
+
+def test_continuous_variant_is_the_law_through_the_chart_at_the_current_state():
+    """v(t, x) = B(x)^-1 k(t - t0, T(x)) evaluated wherever the command is asked, with the
+    law's diagnostics; no time limit (the law is re-evaluated continuously)."""
+    sys = systems.get("fwd_car")
+    form = chained_form(sys)
+
+    def law(s, z):
+        return np.array([-z[0] + math.sin(s), -z[1] * z[2]]), {"V": float(z @ z) + s}
+
+    fb = ChainedFeedback(sys, law, "p")
+    fb.reset(np.zeros(4), 2.0)
+    rng = np.random.default_rng(3)
+    cmd = fb(2.5, _random_state("fwd_car", rng))
+    assert cmd.is_feedback and cmd.until is None and cmd.phase == "p"
+    for _ in range(10):
+        t, x = rng.uniform(2.0, 9.0), _random_state("fwd_car", rng)
+        u, diag = law(t - 2.0, form.to_chained(x))
+        np.testing.assert_allclose(cmd.input(t, x), form.physical_input(x, u), rtol=1e-15)
+        assert cmd.diagnostics_at(t, x)["V"] == diag["V"]
+    with pytest.raises(ControllerFailure, match="chart"):
+        cmd.input(3.0, np.array([0.0, 1.0, 1.0, 2.0]))
+    with pytest.raises(ValueError, match="input\\(t, x\\)"):
+        cmd.input(3.0)

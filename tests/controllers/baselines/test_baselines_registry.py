@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import controllers
@@ -34,8 +35,9 @@ def test_each_baseline_builds_and_answers_a_call(system, name):
     x0 = [0.1] * sys.n
     ctrl.reset(x0, 0.0)
     cmd = ctrl(0.0, x0)
-    assert cmd.input(0.0).shape == (sys.m,)
-    assert cmd.until is not None and cmd.until > 0.0
+    assert cmd.input(0.0, np.asarray(x0, dtype=float)).shape == (sys.m,)
+    # a held command says when it expires; a state feedback is valid until a guard or t_final
+    assert (cmd.until is not None and cmd.until > 0.0) or cmd.is_feedback
 
 
 def test_unknown_parameter_names_the_valid_ones():

@@ -1,4 +1,5 @@
-"""Pomet-construction smooth law and the M'Closkey-Murray homogeneous law on the ideal model."""
+"""Pomet-construction smooth law and the M'Closkey-Murray homogeneous law on the ideal model:
+the continuous laws (state-feedback commands, the default), and their sample-and-hold variant."""
 
 from __future__ import annotations
 
@@ -99,50 +100,54 @@ def test_generic_modification_is_the_explicit_three_state_law_and_of_degree_one(
         np.testing.assert_allclose(h4(s, dil)[0], lam * h4(s, z4)[0], rtol=1e-9, atol=1e-14)
 
 
-@pytest.mark.slow
 def test_car_smooth_law_decreases_its_lyapunov_function_slowly():
-    """fwd_car through its chart: V(t, p) non-increasing (up to the hold), asymptotic but
-    slow; the envelope of ||z|| fits a power of t better than an exponential."""
+    """fwd_car through its chart: V(t, p) non-increasing (V' = -k |L_G V|^2 <= 0 of the
+    continuous law; the 0.05 s hold lets it rise, by up to 8.9e-5 relative in 30 s),
+    asymptotic but slow; the envelope of ||z|| fits a power of t better than an exponential."""
     x0 = np.array([0.31, 0.49, 0.02, -0.21])
-    tr = envs.make("fwd_car", "kinematic").rollout(
-        controllers.make("fwd_car", "time-varying", dt_control=0.05), x0, 300.0, tol=1e-10)
-    V = tr.diagnostics["V"]
-    assert np.all(np.diff(V) <= 1e-3 * V[:-1])  # the hold lets V rise by < 0.1 % a sample
-    assert V[-1] < 0.05 * V[0]
+    env = envs.make("fwd_car", "kinematic")
+    tr = env.rollout(controllers.make("fwd_car", "time-varying"), x0, 300.0, tol=1e-10)
+    V = tr.diagnostics["V"]  # recorded at every sample of the one feedback command
+    assert tr.n_commands == 1 and len(V) > 1000
+    assert np.all(np.diff(V) <= 1e-10 * V[:-1])
+    assert V[-1] < 0.02 * V[0]  # measured 0.682 -> 0.0118
     z = np.array([chained_form("fwd_car").to_chained(x) for x in tr.x])
     fit = fit_rate_class(tr.t, z, t_start=30.0, period=2 * math.pi)
     assert fit.rate_class == "polynomial" and fit.polynomial.r2 > fit.exponential.r2 + 0.05
+    held = env.rollout(controllers.make("fwd_car", "time-varying", sampling="held",
+                                        dt_control=0.05), x0, 30.0, tol=1e-10)
+    Vh = held.diagnostics["V"]
+    assert np.max(np.diff(Vh) / Vh[:-1]) > 1e-5
 
 
 @pytest.mark.slow
 def test_car_homogeneous_law_is_exponential_with_one_rate_for_every_start():
+    """Continuous law: lambda = 0.0173 /s from both starts (150 s, fit from 40 s); the 0.05 s
+    hold gave 0.0197 /s."""
     form = chained_form("fwd_car")
     rho = rho_of(WEIGHTS_4)
     env = envs.make("fwd_car", "kinematic")
     rates = []
     for x0 in ([0.31, 0.49, 0.02, -0.21], [-0.45, 0.8, 0.24, -0.27]):
-        ctrl = make_homogeneous(systems.get("fwd_car"), k=3.0, omega=2.0, dt_control=0.05)
-        tr = env.rollout(ctrl, np.array(x0), 200.0, tol=1e-12)
+        ctrl = make_homogeneous(systems.get("fwd_car"), k=3.0, omega=2.0)
+        tr = env.rollout(ctrl, np.array(x0), 150.0, tol=1e-12)
         z = np.array([form.to_chained(x) for x in tr.x])
         fit = fit_rate_class(tr.t, z, norm=rho, t_start=40.0, period=math.pi)
         assert fit.rate_class == "exponential" and fit.exponential.r2 > 0.999, fit
         rates.append(fit.exponential_rate)
-    assert rates[0] == pytest.approx(rates[1], rel=0.03)  # homogeneity: one rate
-    assert 0.015 < rates[0] < 0.025
+    assert rates[0] == pytest.approx(rates[1], rel=0.01)  # homogeneity: one rate
+    assert 0.016 < rates[0] < 0.019
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("system", ["unicycle_chained", "unicycle"])
 def test_smooth_law_converges_polynomially(system):
     """Smooth time-varying feedback: asymptotic, and log||z|| linear in log t (M'Closkey-Murray:
-    no smooth law is exponential). dt_control = 0.05 keeps the run short; the exponent is
-    the same with 0.01 (docs/baselines.md)."""
+    no smooth law is exponential). Measured exponents 0.387, 0.499 (chained), 0.374, 0.500."""
     env = envs.make(system, "kinematic")
     rng = np.random.default_rng(21)
     for trial in range(2):
         x0 = rng.uniform(-0.8, 0.8, 3)
-        tr = env.rollout(controllers.make(system, "time-varying", dt_control=0.05), x0, 200.0,
-                         tol=1e-10)
+        tr = env.rollout(controllers.make(system, "time-varying"), x0, 200.0, tol=1e-10)
         assert tr.status == "timeout"  # not converged to 1e-10: slow, as claimed
         assert np.linalg.norm(tr.x_final) < 0.35 * np.linalg.norm(x0)
         fit = fit_rate_class(tr.t, tr.x, t_start=20.0, period=2 * math.pi)
@@ -150,32 +155,40 @@ def test_smooth_law_converges_polynomially(system):
         assert fit.polynomial.r2 > 0.97 and 0.3 < fit.polynomial_exponent < 0.7
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("system", ["unicycle_chained", "unicycle"])
 def test_homogeneous_law_is_exponential_in_rho(system):
+    """rho-exponential with one rate from every start (homogeneity): measured 0.11891-0.11892
+    /s from the four starts."""
     env = envs.make(system, "kinematic")
     rng = np.random.default_rng(22)
     rho = rho_of((1, 1, 2))
     form = chained_form(system)
     for trial in range(2):
         x0 = rng.uniform(-0.8, 0.8, 3)
-        tr = env.rollout(controllers.make(system, "homogeneous", dt_control=0.05), x0, 150.0,
-                         tol=1e-12)
+        tr = env.rollout(controllers.make(system, "homogeneous"), x0, 150.0, tol=1e-12)
         z = np.array([form.to_chained(x) for x in tr.x])
         assert rho(z[-1]) < 1e-4 * rho(z[0])
         fit = fit_rate_class(tr.t, z, norm=rho, t_start=15.0, period=2 * math.pi)
         assert fit.rate_class == "exponential", fit
-        assert fit.exponential.r2 > 0.999 and 0.08 < fit.exponential_rate < 0.16
+        assert fit.exponential.r2 > 0.99999
+        assert fit.exponential_rate == pytest.approx(0.1189, rel=2e-3)
 
 
 @pytest.mark.slow
-def test_homogeneous_rate_does_not_depend_on_the_hold():
+def test_held_homogeneous_rate_converges_to_the_continuous_one_as_the_hold_shrinks():
+    """The hold keeps the rate class (the sampled loop is homogeneous too) but shifts the rate,
+    to first order in the hold: measured (80 s) 0.11885 continuous, 0.11945 / 0.12005 /
+    0.12187 with 0.01 / 0.02 / 0.05 s. A feedback silently held would show no gap."""
     env = envs.make("unicycle_chained", "kinematic")
     rho = rho_of((1, 1, 2))
-    rates = []
-    for dt in (0.01, 0.05):
-        tr = env.rollout(controllers.make("unicycle_chained", "homogeneous", dt_control=dt),
+
+    def rate(**params):
+        tr = env.rollout(controllers.make("unicycle_chained", "homogeneous", **params),
                          np.array([0.5, -0.5, 0.5]), 80.0, tol=1e-12)
-        rates.append(fit_rate_class(tr.t, tr.x, norm=rho, t_start=15.0,
-                                    period=2 * math.pi).exponential_rate)
-    assert rates[0] == pytest.approx(rates[1], rel=0.05)
+        return fit_rate_class(tr.t, tr.x, norm=rho, t_start=15.0,
+                              period=2 * math.pi).exponential_rate
+
+    continuous = rate()
+    gaps = [rate(sampling="held", dt_control=dt) - continuous for dt in (0.02, 0.05)]
+    assert gaps[0] > 5e-4
+    assert gaps[1] / gaps[0] == pytest.approx(2.5, rel=0.05)

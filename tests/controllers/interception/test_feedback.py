@@ -118,13 +118,50 @@ def test_brockett_thesis_parameters_fail_with_held_c2_and_work_with_c1():
     assert np.nanmax(c1.interception_errors) < 1e-10
 
 
-@pytest.mark.slow
 def test_brockett_thesis_parameters_continuous_c2_converge():
-    # spec §2.11: the continuous variant (Remark 4.4) works where held C2 diverges.
+    # spec §2.11: the continuous variant (Remark 4.4) works where held C2 diverges; one
+    # feedback command per period (the law re-evaluated continuously, not every T / 200).
     ctrl = controller("brockett", T=0.8, k=2.0, feedback="C2", mode="continuous")
     x0 = thesis_x0("brockett")
-    KinematicEnv(ctrl.system).rollout(ctrl, x0, 32.0, tol=0.0)
-    assert ctrl.records[-1].V / ctrl.records[0].V < 1e-5  # spec §9: about 3e-7
+    tr = KinematicEnv(ctrl.system).rollout(ctrl, x0, 32.0, tol=0.0)
+    assert tr.n_commands == 40 and len(ctrl.records) == 40
+    ratio = ctrl.records[-1].V / ctrl.records[0].V
+    assert 1e-7 < ratio < 1e-6  # spec §9: about 3e-7; measured 3.27e-7
+
+
+def test_continuous_mode_command_is_the_period_s_time_functions_at_the_current_state():
+    """Remark 4.4: u(t, x) = w(v(x), t - t_n) inside the period [t_n, t_n + T)."""
+    ctrl = controller("brockett", T=0.8, k=2.0, feedback="C2", mode="continuous")
+    x0 = thesis_x0("brockett")
+    ctrl.reset(x0, 1.0)
+    cmd = ctrl(1.0, x0)
+    assert cmd.is_feedback and cmd.until == pytest.approx(1.8)
+    assert ctrl(1.3, x0 + 0.1) is cmd  # a mid-period call (physics) keeps the command
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        t, x = rng.uniform(1.0, 1.8), x0 + rng.normal(scale=0.1, size=3)
+        plan = ctrl.law(ctrl.to_model @ ctrl.feedback(x))
+        np.testing.assert_allclose(cmd.input(t, x), plan(t - 1.0), rtol=1e-14, atol=1e-15)
+        assert cmd.diagnostics_at(t, x)["V"] == ctrl.feedback.V(x)
+    with pytest.raises(ValueError, match="valid: held, continuous, sampled"):
+        controller("brockett", mode="smooth")
+
+
+def test_sampled_mode_converges_to_the_continuous_law_at_first_order():
+    """Re-evaluating v(x) every T / N and holding it in between is O(1/N) from the continuous
+    law: over one period from the thesis start, |x_N(T) - x(T)| = 3.9e-2, 1.8e-2, 8.5e-3 for
+    N = 50, 100, 200. Zero for some N would mean the continuous mode is sampled."""
+    x0 = thesis_x0("brockett")
+
+    def end(mode, substeps=200):
+        ctrl = controller("brockett", T=0.8, k=2.0, feedback="C2", mode=mode, substeps=substeps)
+        return KinematicEnv(ctrl.system).rollout(ctrl, x0, 0.8, tol=0.0).x_final
+
+    x_cont = end("continuous")
+    gaps = [float(np.linalg.norm(end("sampled", n) - x_cont)) for n in (50, 100, 200)]
+    assert gaps[-1] > 1e-3
+    for coarse, fine in zip(gaps, gaps[1:]):
+        assert 1.8 < coarse / fine < 2.4
 
 
 @pytest.mark.slow
@@ -155,9 +192,11 @@ def test_hopping_models_1_and_2_compared():
     assert ratios["interception-model2"] > 1e10 * ratios["interception"]
 
 
+@pytest.mark.slow
 def test_hopping_exact_law_fails_in_the_thesis_continuous_setting():
-    # spec §9: continuous, T = 4, k = 1: the cube-root law does not converge.
-    ctrl = controller("hopping_robot", T=4.0, k=1.0, mode="continuous", substeps=20)
+    # spec §9: continuous, T = 4, k = 1: the cube-root law does not converge (measured
+    # V ratio 0.048 after 40 s; 0.145 with the law re-evaluated only every T / 20).
+    ctrl = controller("hopping_robot", T=4.0, k=1.0, mode="continuous")
     KinematicEnv(ctrl.system, divergence_bound=1e2).rollout(ctrl, thesis_x0("hopping_robot"),
                                                             40.0, tol=0.0)
     assert ctrl.records[-1].V / ctrl.records[0].V > 1e-2
