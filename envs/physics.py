@@ -749,8 +749,8 @@ class VehicleEnv:
         """Run ``controller`` on the vehicle from ``x0`` until convergence or ``t_final``.
 
         The controller is called every control tick with the measured state; its command's
-        ``input(t, x)`` (at the tick's time and measured state) is applied for the tick (guards and ``until`` are ignored, see
-        ``envs.control``). Stops with ``converged`` once ``||x|| <= tol`` has held for
+        ``input(t, x)`` (at the tick's time and measured state) is applied for the tick
+        (guards and ``until`` are ignored, see ``envs.control``). Stops with ``converged`` once ``||x|| <= tol`` has held for
         ``convergence_hold`` seconds, ``timeout`` at ``t_final``, ``left_domain`` when the state
         leaves the model's domain, ``nan``, ``simulator_instability`` (a MuJoCo warning, named),
         ``controller_failure`` or ``interrupted``. Samples are one per control tick.
