@@ -399,24 +399,14 @@ class KinematicEnv:
 
     def _rhs(self, cmd: Command, u0: np.ndarray) -> Callable[[float, np.ndarray], np.ndarray]:
         G = self.system.G
-        if cmd.is_feedback:
-            feedback = cmd.feedback
+        if cmd.time_varying:
+            law = cmd.input  # u(t) ignores the state; a feedback k(t, x) uses it
+            what = "feedback input" if cmd.is_feedback else "input"
 
             def fun(t: float, y: np.ndarray) -> np.ndarray:
-                u = np.asarray(feedback(t, y), dtype=float)
+                u = law(t, y)
                 if not np.all(np.isfinite(u)):
-                    raise _NonFinite(t, f"feedback input {u.tolist()} at x = {y.tolist()}")
-                f = G(y) @ u
-                if not np.all(np.isfinite(f)):
-                    raise _NonFinite(t, f"velocity G(x) u = {f.tolist()} at x = {y.tolist()}")
-                return f
-        elif cmd.time_varying:
-            law = cmd.input
-
-            def fun(t: float, y: np.ndarray) -> np.ndarray:
-                u = law(t)
-                if not np.all(np.isfinite(u)):
-                    raise _NonFinite(t, f"input {u.tolist()}")
+                    raise _NonFinite(t, f"{what} {u.tolist()} at x = {y.tolist()}")
                 f = G(y) @ u
                 if not np.all(np.isfinite(f)):
                     raise _NonFinite(t, f"velocity G(x) u = {f.tolist()} at x = {y.tolist()}")
