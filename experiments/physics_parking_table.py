@@ -25,6 +25,7 @@ import numpy as np
 import controllers
 import envs
 from envs import systems
+from experiments import scenarios
 
 POSITION_TOL = 0.02
 """Nominal threshold on every position coordinate [m] (issue 7 item 4)."""
@@ -161,8 +162,8 @@ def _case(system: str, controller: str, case: str, t_final: float,
     if x0 is None:
         c = sys.cases[case]
         x0 = c.x0
-        if params is None:
-            params = dict(c.params)
+        if params is None:  # the case's thesis parameters, by the scenarios' rule
+            params = dict(scenarios.thesis(system, case, controller=controller).params)
     return ParkingCase(system, controller, case, tuple(float(v) for v in x0),
                        dict(params or {}), t_final)
 

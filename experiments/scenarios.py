@@ -232,16 +232,29 @@ def case_names(system: str) -> list[str]:
     return [*sys.cases, *parking_cases(system)]
 
 
-def _params_for_case(system: str, controller: str, case_params: Mapping[str, float]) -> dict:
-    """The case's thesis parameters that ``controller`` takes (others belong to another
-    strategy of the same figure and are left out)."""
+CASE_FAMILY = {"ch2": "guiding", "ch3": "guiding", "ch4": "interception"}
+"""The controller family a thesis case's parameters belong to: the strategy of its chapter
+(Chapters 2-3 guiding functions, Chapter 4 trajectory interception). Several figures share a
+start across chapters, and the same names mean different things there (``T`` is the sinusoid
+period of a Chapter 3 strategy and the interception period of Chapter 4; ``k1``, ``k2`` are
+Chapter 3 guiding gains and Chapter 4 sinusoid gains), so a case's parameters go only to
+controllers of its chapter's family."""
+
+
+def _params_for_case(system: str, controller: str, case: str,
+                     case_params: Mapping[str, float]) -> dict:
+    """The case's thesis parameters that ``controller`` takes: those of its chapter's
+    strategy (:data:`CASE_FAMILY`) that the controller has; none for other families
+    (baselines, or a strategy of another chapter run from the same start)."""
     import controllers
 
     try:
-        defaults = controllers.spec(system, controller).defaults
+        spec = controllers.spec(system, controller)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    return {k: v for k, v in case_params.items() if k in defaults}
+    if CASE_FAMILY.get(case.split("-", 1)[0]) != spec.family:
+        return {}
+    return {k: v for k, v in case_params.items() if k in spec.defaults}
 
 
 def _finish(
@@ -269,7 +282,7 @@ def _finish(
         raise ScenarioError(f"t_final must be a positive number of seconds, got {t_final!r}")
     if tol is not None and not (math.isfinite(tol) and tol > 0):
         raise ScenarioError(f"tol must be a positive number, got {tol!r}")
-    merged = {**_params_for_case(sys.name, name, case_params), **dict(params or {})}
+    merged = {**_params_for_case(sys.name, name, case, case_params), **dict(params or {})}
     return Scenario(
         system=sys.name,
         controller=name,

@@ -83,6 +83,22 @@ def test_thesis_case_parameters_reach_the_controller_that_takes_them():
     assert s.params["alpha"] == 3.0
 
 
+def test_thesis_case_parameters_go_only_to_the_strategy_of_their_chapter():
+    """ch3-fig3.23's T is the sinusoid period of the Chapter 3 strategy, not an interception
+    period; ch4-trailer's k1..k4, T are the Chapter 4 sinusoid gains and period, not the
+    Chapter 3 guiding gains of the same names. Baselines take no thesis parameters."""
+    assert scenarios.thesis("fire_truck", "ch3-fig3.23", controller="guiding").params == {"T": 1.0}
+    assert scenarios.thesis("fire_truck", "ch3-fig3.23", controller="interception").params == {}
+    ch4 = {"k1": -2.0, "k2": -3.0, "k3": -2.8, "k4": 5.0, "T": 1.2}
+    assert scenarios.thesis("trailer_robot", "ch4-trailer", controller="interception").params == ch4
+    assert scenarios.thesis("trailer_robot", "ch4-trailer", controller="guiding").params == {}
+    assert scenarios.thesis("trailer_robot", "ch3-trailer-arbitrary",
+                            controller="interception").params == {}
+    assert scenarios.thesis("unicycle", "ch2-fig2.1", controller="polar").params == {}
+    assert scenarios.thesis("brockett", "ch4-brockett", controller="interception").params == \
+        {"k": 2.0, "T": 0.8}
+
+
 @pytest.mark.parametrize("call,needle", [
     (lambda: scenarios.resolve("nope"), "valid systems"),
     (lambda: scenarios.resolve("fwd_car", "nope"), "valid cases: ch2-fig2.5, ch2-fig2.9, parallel"),
