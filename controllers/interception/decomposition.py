@@ -175,7 +175,7 @@ def sinusoid_displacement(G, pattern: SinusoidPattern, gains: dict[str, float], 
     sol = solve_ivp(lambda t, z: G(z) @ u(t), (0.0, T), z0, method="DOP853", rtol=1e-11,
                     atol=1e-13)
     if not sol.success:
-        raise RuntimeError(f"{pattern.source}: sinusoid integration failed: {sol.message}")
+        raise ControllerFailure(f"{pattern.source}: sinusoid integration failed: {sol.message}")
     return sol.y[:, -1] - z0
 
 

@@ -21,6 +21,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from controllers.interception.nilpotent import Word, word_field, word_name
+from envs.control import ControllerFailure
 
 FEEDBACK_LAWS = ("C1", "C2")
 
@@ -69,7 +70,9 @@ class Extension:
         sol = solve_ivp(lambda t, y: self.G(y) @ v, (0.0, T), np.asarray(x0, float),
                         method="DOP853", rtol=rtol, atol=atol)
         if not sol.success:
-            raise RuntimeError(f"held extended flow failed: {sol.message}")
+            # The prediction the controller needs does not exist (the held motion is singular):
+            # the controller cannot go on, which the runners report as controller_failure.
+            raise ControllerFailure(f"held extended flow failed: {sol.message}")
         return sol.y[:, -1]
 
 

@@ -554,3 +554,16 @@ def test_parks_the_mujoco_vehicle_with_the_sampled_defaults(system, case, t_fina
                                              tol=math.radians(1.0))
     assert tr.status == CONVERGED, tr.reason
     assert within_threshold(system, tr.x_final)
+
+
+def test_a_singular_held_prediction_is_a_controller_failure():
+    """x' = x^2 (the held extended flow of a one-word extension) blows up at t = 1 from x = 1:
+    the prediction over a period T = 2 does not exist, and the controller that needs it
+    cannot go on: ControllerFailure (the runners' controller_failure), not a bare error."""
+    from envs.control import ControllerFailure
+
+    x = sp.Symbol("x")
+    ext = Extension([sp.Matrix([x ** 2])], [x], (1,))
+    assert ext.flow(np.array([1.0]), np.array([1.0]), 0.5)[0] == pytest.approx(2.0, rel=1e-9)
+    with pytest.raises(ControllerFailure, match="held extended flow failed"):
+        ext.flow(np.array([1.0]), np.array([1.0]), 2.0)
