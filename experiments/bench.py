@@ -431,21 +431,10 @@ def _capture_controls(env: Any, controller: Any, scenario: Any
     start of every control tick (settling included): what bare stepping replays, so that it
     steps exactly the closed loop's physics (same contacts, same active constraints)."""
     from experiments import runner
+    from experiments.bench_physics import recorded_controls
 
-    phys = env.physics
-    data = phys.data.ptr
-    controls: list[tuple[np.ndarray, np.ndarray]] = []
-    plain_step = phys.step
-
-    def step(nstep: int = 1) -> None:
-        controls.append((data.ctrl.copy(), data.act.copy()))
-        plain_step(nstep)
-
-    phys.step = step  # an instance attribute, removed below; the class method is untouched
-    try:
+    with recorded_controls(env) as controls:
         result = runner.run(env, controller, scenario)
-    finally:
-        del phys.step
     return result, controls
 
 

@@ -22,9 +22,11 @@ one call, actuators at rest) is reported too, as the raw speed of the model.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import statistics
 import time
+from typing import Iterator
 
 import mujoco
 import numpy as np
@@ -60,23 +62,13 @@ def bench_vehicle(name: str, seconds: float = 3.0, pattern: str = "figure_eight"
     n_sub = env.n_sub_steps
     step = env.environment.step
 
-    controls: list[tuple[np.ndarray, np.ndarray]] = []
     starts: list[tuple[mujoco.MjData, list[float], float]] = []
-    plain_step = phys.step
-
-    def recording_step(nstep: int = 1) -> None:
-        controls.append((d.ctrl.copy(), d.act.copy()))
-        plain_step(nstep)
-
     env.reset(x0)
-    phys.step = recording_step  # instance attribute, removed below
-    try:
+    with recorded_controls(env) as controls:
         for k, a in enumerate(actions):
             if k % segment == 0:
                 starts.append((copy_data(m, d), list(phys.steer_target), phys._yaw))
             step(a)
-    finally:
-        del phys.step
     env_end = d.qpos.copy()
 
     def restore(s: int) -> None:
@@ -153,6 +145,27 @@ def bench_vehicle(name: str, seconds: float = 3.0, pattern: str = "figure_eight"
         "paired_ratio": statistics.median(paired),
         "rounds": rounds,
     }
+
+
+@contextlib.contextmanager
+def recorded_controls(env: physics.VehicleEnv) -> Iterator[list[tuple[np.ndarray, np.ndarray]]]:
+    """Within the block, every ``env.physics.step`` call first appends the actuator controls
+    and activations in force, ``(ctrl, act)``: what bare stepping replays to step exactly the
+    environment's physics (same contacts, same active constraints)."""
+    phys = env.physics
+    data = phys.data.ptr
+    controls: list[tuple[np.ndarray, np.ndarray]] = []
+    plain_step = phys.step
+
+    def recording_step(nstep: int = 1) -> None:
+        controls.append((data.ctrl.copy(), data.act.copy()))
+        plain_step(nstep)
+
+    phys.step = recording_step  # an instance attribute, removed below; the class is untouched
+    try:
+        yield controls
+    finally:
+        del phys.step
 
 
 def copy_data(model: mujoco.MjModel, data: mujoco.MjData) -> mujoco.MjData:
