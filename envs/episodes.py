@@ -6,6 +6,7 @@ reinforcement-learning interfaces (the dm_control task of ``envs.physics`` with
 This module holds what those episodes share:
 
 * :func:`parallel_start` — the parallel-parking start (:data:`PARKING_OFFSET` to the side);
+* :func:`bay_start` — the perpendicular-parking start (:data:`BAY_OFFSET` ahead, across);
 * :class:`StartRegion` — the random starts of ``reset(seed=...)``: the reference point
   uniform in a square around the set point, the heading uniform in an interval, every
   steering angle zero and every trailer in line with its tractor (hitch angles zero);
@@ -28,7 +29,8 @@ import numpy as np
 from envs.drift_free import DriftFreeSystem
 from envs.trajectory import CONVERGED, DEFAULT_TOL, LEFT_DOMAIN, NAN, TIMEOUT
 
-__all__ = ["PARKING_OFFSET", "StartRegion", "EpisodeRules", "Episode", "parallel_start"]
+__all__ = ["BAY_OFFSET", "PARKING_OFFSET", "StartRegion", "EpisodeRules", "Episode",
+           "bay_start", "parallel_start"]
 
 PARKING_OFFSET = 0.5
 """Lateral offset [m] of the parallel-parking starts (thesis Fig. 2.9 suggests y about 0.5)."""
@@ -40,6 +42,24 @@ def parallel_start(system: DriftFreeSystem, side: float = 1.0) -> np.ndarray:
     and steering angle zero."""
     x = np.zeros(system.n)
     x[system.reference_point.position[1]] = side * PARKING_OFFSET
+    return x
+
+
+BAY_OFFSET = 1.5
+"""Distance [m] of the bay start ahead of the set point: the vehicle's reference point in the
+aisle in front of the bay (``envs.scenes``), clear of the parked vehicles beside it."""
+
+
+def bay_start(system: DriftFreeSystem) -> np.ndarray:
+    """The perpendicular-parking start of a vehicle: its reference point :data:`BAY_OFFSET`
+    ahead of the set point, heading along the aisle (+90 deg), every trailer in line with its
+    tractor and every steering angle zero; the bay is entered backwards."""
+    x = np.zeros(system.n)
+    ref = system.reference_point
+    x[ref.position[0]] = BAY_OFFSET
+    x[ref.heading] = math.pi / 2
+    for i in system.indices("trailer_heading"):
+        x[i] = math.pi / 2
     return x
 
 

@@ -2,6 +2,8 @@
 
 The open arena has nothing to hit. The ``slot`` scene is the practical question of parallel
 parking: a gap of length ``length`` between two parked vehicles, with a curb on the far side.
+The ``bay`` scene is the one of perpendicular parking: a bay of width ``width`` between two
+vehicles parked side by side, closed by a wall behind, entered from the aisle in front.
 
 Geometry (``scene="slot"``, vehicle at its set point, every angle zero, facing +x; the
 parallel-parking starts are beside the slot at ``y = +0.5``): the vehicle's *footprint* is the
@@ -10,6 +12,13 @@ axis-aligned box around its collision geometry there (chassis and trailer shells
 boxes of the footprint's size, one ending at the slot's rear end and one starting at its front
 end, at the footprint's y; the curb (a box 0.12 m high, 0.2 m wide, 40 m long) runs along x
 with its face ``curb_gap`` to the right of the footprint (``y0 - curb_gap``).
+
+Geometry of the bay (``scene="bay"``; the bay start, ``envs.episodes.bay_start``, is in the
+aisle ``BAY_OFFSET`` ahead of the set point, heading along the aisle at +90 deg): the bay is
+centred on the footprint across y, ``width`` wide (default: the footprint's width and 0.3 m on
+each side); the parked vehicles are boxes of the footprint's size beside it, one on each side,
+over the footprint's x; the wall (the curb's box, turned across) has its face ``curb_gap``
+behind the footprint (``x0 - curb_gap``). The aisle, ``x > x1``, is open.
 
 Collisions are real contacts: in a scene the vehicle's shells and wheels collide with the
 obstacles (contype/conaffinity bit 2; the floor keeps bit 1), so a touch pushes back. Every
@@ -30,27 +39,32 @@ import numpy as np
 
 __all__ = ["SCENES", "SCENE_OPTIONS", "Scene", "Obstacles"]
 
-SCENES = ("open", "slot")
+SCENES = ("open", "slot", "bay")
 """The parking scenes."""
 
-SCENE_OPTIONS = ("scene", "length", "curb_gap")
-"""The scene options of the physics backend (``length`` and ``curb_gap`` of the slot)."""
+SCENE_OPTIONS = ("scene", "length", "width", "curb_gap")
+"""The scene options of the physics backend (``length`` of the slot, ``width`` of the bay,
+``curb_gap`` of both)."""
 
 _OBSTACLE_BIT = 2
 _CURB_HEIGHT = 0.12
 _CURB_WIDTH = 0.2
 _PARKED_HEIGHT = 0.5
 _MAX_DISTANCE = 1.0  # clearances beyond this are reported as this
+_BAY_SIDE_GAP = 0.3  # default free width on each side of the vehicle in a bay [m]
 
 
 @dataclass(frozen=True)
 class Scene:
     """A parking scene (see module). ``length`` [m]: the slot's length (``None``: twice the
-    footprint's length); ``curb_gap`` [m]: from the footprint's right side to the curb."""
+    footprint's length); ``width`` [m]: the bay's width (``None``: the footprint's width and
+    0.3 m on each side); ``curb_gap`` [m]: from the footprint's right side to the curb (slot)
+    or from its rear to the wall (bay)."""
 
     scene: str = "open"
     length: float | None = None
     curb_gap: float = 0.1
+    width: float | None = None
 
     def __post_init__(self) -> None:
         if self.scene not in SCENES:
@@ -59,6 +73,10 @@ class Scene:
                                             and math.isfinite(self.length) and self.length > 0):
             raise ValueError(f"slot length must be a positive number of metres, got "
                              f"{self.length!r}")
+        if self.width is not None and not (isinstance(self.width, (int, float))
+                                           and math.isfinite(self.width) and self.width > 0):
+            raise ValueError(f"bay width must be a positive number of metres, got "
+                             f"{self.width!r}")
         if not (isinstance(self.curb_gap, (int, float)) and math.isfinite(self.curb_gap)
                 and self.curb_gap >= 0):
             raise ValueError(f"curb_gap must be >= 0 m, got {self.curb_gap!r}")
@@ -72,13 +90,12 @@ class Scene:
         return self.scene != "open"
 
     def edit(self, spec: mujoco.MjSpec, vehicle_bodies: list[str]) -> None:
-        """Make the vehicle's shells and wheels collide with obstacles and add the slot's
+        """Make the vehicle's shells and wheels collide with obstacles and add the scene's
         obstacles (a spec of the scene, before compiling)."""
         geoms = collision_geoms(spec, vehicle_bodies)
         for g in geoms:
             g.conaffinity = g.conaffinity | _OBSTACLE_BIT
         x0, x1, y0, y1 = footprint(spec, geoms)
-        length = self.length if self.length is not None else 2.0 * (x1 - x0)
         xc, yc = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         half_len, half_w = 0.5 * (x1 - x0), 0.5 * (y1 - y0)
 
@@ -88,6 +105,15 @@ class Scene:
                 pos=[cx, cy, hz], contype=_OBSTACLE_BIT, conaffinity=0, condim=3,
                 rgba=[0.55, 0.55, 0.6, 1.0], group=0)
 
+        if self.scene == "bay":
+            width = self.width if self.width is not None else (y1 - y0) + 2 * _BAY_SIDE_GAP
+            for name, side in (("parked_left", 1.0), ("parked_right", -1.0)):
+                box(name, xc, yc + side * (0.5 * width + half_w), half_len, half_w,
+                    _PARKED_HEIGHT / 2)
+            box("wall", x0 - self.curb_gap - _CURB_WIDTH / 2, yc, _CURB_WIDTH / 2,
+                0.5 * width + 2 * half_w, _CURB_HEIGHT / 2)
+            return
+        length = self.length if self.length is not None else 2.0 * (x1 - x0)
         box("parked_rear", xc - 0.5 * length - half_len, yc, half_len, half_w, _PARKED_HEIGHT / 2)
         box("parked_front", xc + 0.5 * length + half_len, yc, half_len, half_w, _PARKED_HEIGHT / 2)
         box("curb", xc, y0 - self.curb_gap - _CURB_WIDTH / 2, 20.0, _CURB_WIDTH / 2,

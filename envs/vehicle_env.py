@@ -386,7 +386,8 @@ class VehicleEnv:
             samples.add(t_end, phys, [0.0] * m, phase, diag, extra)
         if obstacles is not None:
             meta["scene"] = {"scene": self.scene.scene, "length": self.scene.length,
-                             "curb_gap": self.scene.curb_gap, **obstacles.summary()}
+                             "width": self.scene.width, "curb_gap": self.scene.curb_gap,
+                             **obstacles.summary()}
             if obstacles.collisions:
                 t_touch, what = obstacles.first_touch
                 status, reason = COLLISION, (f"{what} at t = {t_touch:.3f} "

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -71,11 +72,18 @@ from experiments.atlas_report import (
 from experiments.sweep import sigterm_interrupts, sweep
 from experiments.sweep_executors import Progress
 from experiments.sweep_run import BACKENDS, RECORD_CHOICES
-from experiments.sweep_table import COLUMNS, SweepError, format_line, parse_lines, read_table
+from experiments.sweep_table import (
+    COLUMNS,
+    RESULTS,
+    SweepError,
+    format_line,
+    parse_lines,
+    read_table,
+)
 
 __all__ = ["AtlasConfig", "AtlasCell", "Score", "AtlasResult", "AtlasError",
            "DEFAULT_MAGNITUDES", "MARGIN_RATE", "STOP_RATE", "STOP_AFTER", "ATLAS_COLUMNS",
-           "parking_ball", "atlas", "read_atlas", "success", "cell_summary", "scores", "stop_index", "margin",
+           "parking_ball", "atlas", "collect", "read_atlas", "success", "cell_summary", "scores", "stop_index", "margin",
            "add_atlas_parser", "criterion_text"]
 
 MANIFEST = "atlas.json"
@@ -199,6 +207,36 @@ def _write_table(path: Path, cfg: AtlasConfig,
                     for r in rows[(c, f, m)] or ():
                         fh.write(format_line({**r, "success": "true" if success(r) else
                                               "false"}, ATLAS_COLUMNS))
+
+
+def collect(out: str | os.PathLike) -> AtlasResult:
+    """The atlas in ``out`` as it stands on disk, finished or not: a cell whose sweep holds all
+    its ``n`` rows is summarised, the early stop is applied to each curve as :func:`atlas`
+    applies it, and every other cell is ``pending``. ``ran`` and ``wall_time`` are 0 (nothing
+    was run)."""
+    out = Path(out)
+    manifest = out / MANIFEST
+    try:
+        cfg = AtlasConfig.from_dict(json.loads(manifest.read_text())["config"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise AtlasError(f"no readable atlas at {out} ({type(exc).__name__}: {exc})") from None
+    cells = []
+    for c in cfg.controllers:
+        for f in cfg.families:
+            rates: list[float] = []
+            for m in cfg.magnitudes:
+                d = cell_dir(out, c, f, m)
+                if stop_index(rates) is not None:
+                    cells.append(cell_summary(c, f, m, None))
+                    continue
+                rows = read_table(d) if (d / RESULTS).exists() else []
+                if len(rows) < cfg.n:
+                    cells.append(cell_summary(c, f, m, None, pending=True))
+                    rates.append(math.nan)  # unknown: the early stop cannot count it
+                    continue
+                cells.append(cell_summary(c, f, m, rows))
+                rates.append(sum(success(r) for r in rows) / len(rows))
+    return AtlasResult(out, cfg, cells, scores(cells), 0, 0.0)
 
 
 def read_atlas(out: str | os.PathLike) -> list[dict]:

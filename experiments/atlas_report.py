@@ -41,7 +41,8 @@ class AtlasCell:
     ``success_rate`` is ``successes / n`` (``None`` for a stopped cell, which has no rows),
     ``ci_low`` / ``ci_high`` its Wilson 95 % interval, ``converged`` the runs with status
     ``converged``, the medians over the finite values (``t_converged``: converged runs).
-    ``timeouts`` splits the ``timeout`` runs into progressing and stalled."""
+    ``timeouts`` splits the ``timeout`` runs into progressing and stalled. A ``pending`` cell
+    is one an interrupted atlas has not finished yet (no statistics, like a stopped one)."""
 
     controller: str
     family: str
@@ -55,6 +56,7 @@ class AtlasCell:
     median_final_error: float | None
     median_t_converged: float | None
     stopped: bool = False
+    pending: bool = False
     statuses: dict[str, int] = field(default_factory=dict)
     timeouts: dict[str, int] = field(default_factory=dict)
 
@@ -62,7 +64,7 @@ class AtlasCell:
         return {k: getattr(self, k) for k in (
             "controller", "family", "magnitude", "n", "converged", "success_rate", "ci_low",
             "ci_high", "median_final_error", "median_t_converged", "successes", "stopped",
-            "statuses", "timeouts")}
+            "pending", "statuses", "timeouts")}
 
 
 @dataclass
@@ -93,11 +95,12 @@ def success(row: Mapping[str, Any]) -> bool:
 
 
 def cell_summary(controller: str, family: str, magnitude: float,
-                 rows: Sequence[Mapping[str, Any]] | None) -> AtlasCell:
-    """The cell of ``rows`` (``None``: a cell the early stop did not run)."""
+                 rows: Sequence[Mapping[str, Any]] | None, pending: bool = False) -> AtlasCell:
+    """The cell of ``rows`` (``None``: a cell the early stop did not run, or with ``pending``
+    one not finished yet)."""
     if rows is None:
         return AtlasCell(controller, family, magnitude, 0, 0, 0, None, None, None, None, None,
-                         stopped=True)
+                         stopped=not pending, pending=pending)
     n = len(rows)
     k = sum(success(r) for r in rows)
     lo, hi = wilson_interval(k, n)
@@ -180,6 +183,8 @@ class AtlasResult:
 def _fmt_rate(c: AtlasCell) -> str:
     if c.stopped:
         return "stopped"
+    if c.pending:
+        return "pending"
     return f"{c.successes}/{c.n} [{c.ci_low:.2f}, {c.ci_high:.2f}]"
 
 

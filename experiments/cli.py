@@ -218,9 +218,13 @@ def _backend_options(args: argparse.Namespace) -> dict | None:
         options["sensing_seed"] = args.sensing_seed
     if getattr(args, "scene", None) is not None:
         options["scene"] = args.scene
+    from envs.scenes import SCENE_OPTIONS
+
+    valid = [k for k in SCENE_OPTIONS if k != "scene"]
     for key, value in parse_params(getattr(args, "scene_option", None), "--scene-option").items():
-        if key not in ("length", "curb_gap"):
-            raise UsageError(f"--scene-option: unknown option {key!r}; valid: length, curb_gap")
+        if key not in valid:
+            raise UsageError(f"--scene-option: unknown option {key!r}; valid: "
+                             f"{', '.join(valid)}")
         options[key] = value
     return options or None
 
@@ -464,11 +468,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "dead reckoning, or an EKF of odometry and pose fixes")
     p.add_argument("--sensing-seed", type=int, dest="sensing_seed", default=None,
                    help="seed of the sensors' noise (default 0)")
-    p.add_argument("--scene", choices=("open", "slot"), default=None,
-                   help="obstacles on MuJoCo: none (default) or a parallel slot between two "
-                        "parked vehicles with a curb")
+    from envs.scenes import SCENES
+
+    p.add_argument("--scene", choices=SCENES, default=None,
+                   help="obstacles on MuJoCo: none (default), a parallel slot between two "
+                        "parked vehicles with a curb, or a perpendicular bay between two "
+                        "parked vehicles with a wall behind")
     p.add_argument("--scene-option", action="append", metavar="K=V", dest="scene_option",
-                   help="scene option: length (the slot's, m), curb_gap (m)")
+                   help="scene option: length (the slot's, m), width (the bay's, m), "
+                        "curb_gap (m)")
     p.add_argument("--record", metavar="PATH.rrd", help="write a Rerun recording")
     p.add_argument("--plot", metavar="PATH.png", help="write a figure of the run (path from "
                    "above with the vehicle's outline, states, inputs, guiding functions; "

@@ -33,7 +33,7 @@ from typing import Any, Mapping, Sequence
 from envs import BACKENDS, knobs
 from envs import systems as catalogue
 from envs.drift_free import DomainError, DriftFreeSystem
-from envs.episodes import PARKING_OFFSET, parallel_start
+from envs.episodes import PARKING_OFFSET, bay_start, parallel_start
 from envs.trajectory import DEFAULT_TOL
 from envs.vehicles import VEHICLES
 
@@ -168,13 +168,21 @@ def default_controller(system: str, case: str | None = None) -> str:
 
 
 def parking_cases(system: str) -> dict[str, tuple[float, ...]]:
-    """Parallel-parking starts of a vehicle: a lateral offset of ±``PARKING_OFFSET`` with every
-    heading and steering angle zero, in the vehicle's state order (``{}`` for non-vehicles)."""
+    """Parking starts of a vehicle, in its state order (``{}`` for non-vehicles): the
+    parallel-parking starts, a lateral offset of ±``PARKING_OFFSET`` with every heading and
+    steering angle zero, and the perpendicular-parking start ``bay`` in the aisle in front of
+    a bay (``envs.episodes.bay_start``; the bay itself is the scene ``bay``) where the model's
+    domain holds it (not the fire truck's: its model needs the cab within 90 deg of the
+    x-axis)."""
     if system not in VEHICLES:
         return {}
     sys = _system(system)
-    return {name: tuple(float(v) for v in parallel_start(sys, side))
-            for name, side in (("parallel", 1.0), ("parallel-right", -1.0))}
+    cases = {name: tuple(float(v) for v in parallel_start(sys, side))
+             for name, side in (("parallel", 1.0), ("parallel-right", -1.0))}
+    bay = bay_start(sys)
+    if sys.in_domain(bay):
+        cases["bay"] = tuple(float(v) for v in bay)
+    return cases
 
 
 def case_names(system: str) -> list[str]:

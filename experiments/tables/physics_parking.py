@@ -164,13 +164,6 @@ def _case(system: str, controller: str, case: str, t_final: float,
                        dict(params or {}), t_final)
 
 
-def parallel_start(system: str, lateral: float = 0.5) -> tuple[float, ...]:
-    """Zero headings and steering, lateral offset ``lateral`` [m], in the state ordering."""
-    sys = systems.get(system)
-    y_index = sys.reference_point.position[1]
-    return tuple(lateral if i == y_index else 0.0 for i in range(sys.n))
-
-
 def cases() -> list[ParkingCase]:
     """Every (vehicle, thesis controller, start) measured; only registered pairs."""
     registered = {(e.system, e.name) for e in controllers.pairs()}
@@ -182,7 +175,7 @@ def cases() -> list[ParkingCase]:
         for case, params in starts:
             if case == "parallel":
                 out.append(_case(system, controller, "parallel", t_final, params or {},
-                                 parallel_start(system)))
+                                 scenarios.parking_cases(system)["parallel"]))
             else:
                 out.append(_case(system, controller, case, t_final, params))
 

@@ -1,5 +1,5 @@
-"""Parking scenes: the slot's obstacles, collisions from real contacts, clearance, and the
-bisection of the shortest slot."""
+"""Parking scenes: the slot's and the bay's obstacles, collisions from real contacts,
+clearance, and the bisection of the shortest slot and the narrowest bay."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import controllers
 import envs
 from envs.model import load_model
 from experiments import runner, scenarios
-from experiments.slot import shortest_slot, vehicle_length
+from envs.episodes import BAY_OFFSET
+from experiments.slot import shortest_slot, vehicle_length, vehicle_width
 
 
 def _park(length: float, controller: str = "guiding-parallel", t_final: float = 60.0):
@@ -65,6 +66,48 @@ def test_the_run_summary_reports_collisions_and_clearance():
     assert open_run["scene"] == "open" and open_run["collisions"] is None
 
 
+def test_the_bay_leaves_the_given_width_between_the_parked_vehicles_and_a_wall_behind():
+    m = load_model("fwd_car", scene="bay", width=1.0)
+    left, right, wall = (m.geom(n).id for n in ("parked_left", "parked_right", "wall"))
+    width = ((m.geom_pos[left, 1] - m.geom_size[left, 1])
+             - (m.geom_pos[right, 1] + m.geom_size[right, 1]))
+    assert width == pytest.approx(1.0)
+    assert m.geom_pos[left, 1] + m.geom_pos[right, 1] == pytest.approx(0.0)  # centred on the car
+    # the wall's face is curb_gap (0.1 m) behind the shell's rear (x = -0.15)
+    assert m.geom_pos[wall, 0] + m.geom_size[wall, 0] == pytest.approx(-0.25)
+    # the default bay: the car's width and 0.3 m on each side
+    d = load_model("fwd_car", scene="bay")
+    gap = ((d.geom_pos[d.geom("parked_left").id, 1] - d.geom_size[d.geom("parked_left").id, 1])
+           - (d.geom_pos[d.geom("parked_right").id, 1]
+              + d.geom_size[d.geom("parked_right").id, 1]))
+    assert gap == pytest.approx(vehicle_width("fwd_car") + 0.6)
+
+
+def test_the_bay_start_is_in_the_aisle_heading_across():
+    # the fire truck's model (x' = w1) holds the cab within 90 deg of the x-axis: no bay start
+    assert "bay" not in scenarios.parking_cases("fire_truck")
+    for vehicle in ("unicycle", "fwd_car", "trailer_robot"):
+        sys_ = envs.systems.get(vehicle)
+        x0 = np.array(scenarios.parking_cases(vehicle)["bay"])
+        ref = sys_.reference_point
+        assert x0[ref.position[0]] == BAY_OFFSET and x0[ref.position[1]] == 0.0
+        assert x0[ref.heading] == pytest.approx(np.pi / 2)
+        for i in sys_.indices("trailer_heading"):
+            assert x0[i] == pytest.approx(np.pi / 2)
+        sys_.check_state(x0)
+
+
+def test_the_unicycle_backs_into_a_bay_without_touching_and_a_too_narrow_bay_is_touched():
+    x0 = scenarios.parking_cases("unicycle")["bay"]
+    env = envs.make("unicycle", "mujoco", scene="bay")
+    tr = env.rollout(controllers.make(env, "guiding"), x0, 30.0, tol=0.02)
+    assert tr.status == "converged" and tr.meta["scene"]["collisions"] == 0
+    assert 0.0 < tr.meta["scene"]["min_clearance"] <= 0.3
+    narrow = envs.make("unicycle", "mujoco", scene="bay", width=0.8 * vehicle_width("unicycle"))
+    tr = narrow.rollout(controllers.make(narrow, "guiding"), x0, 30.0, tol=0.02)
+    assert tr.status == "collision" and "touched parked_" in tr.reason
+
+
 @pytest.mark.slow
 def test_bisection_brackets_the_shortest_slot():
     r = shortest_slot("fwd_car", "guiding-parallel", resolution=0.4, t_final=60.0)
@@ -80,6 +123,8 @@ def test_bisection_brackets_the_shortest_slot():
     (["--system", "brockett"], "no MuJoCo vehicle for system 'brockett'"),
     (["--system", "fwd_car", "--controller", "nope"], "unknown controller 'nope'"),
     (["--system", "fwd_car", "--resolution", "-1"], "--resolution must be a positive length"),
+    (["--system", "fire_truck", "--scene", "bay"], "'fire_truck' has no bay start"),
+    (["--system", "fwd_car", "--scene", "garage"], "invalid choice: 'garage'"),
 ])
 def test_slot_command_refuses_bad_input_in_one_line(argv, message):
     out = subprocess.run([sys.executable, "-m", "experiments.cli", "slot", *argv],
@@ -89,7 +134,8 @@ def test_slot_command_refuses_bad_input_in_one_line(argv, message):
 
 
 @pytest.mark.parametrize("options,message", [
-    ({"scene": "garage"}, "unknown scene 'garage'; valid: open, slot"),
+    ({"scene": "garage"}, "unknown scene 'garage'; valid: open, slot, bay"),
+    ({"scene": "bay", "width": -0.5}, "bay width must be a positive number"),
     ({"scene": "slot", "length": 0.0}, "slot length must be a positive number"),
     ({"scene": "slot", "curb_gap": float("nan")}, "curb_gap must be >= 0"),
 ])

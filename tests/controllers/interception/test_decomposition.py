@@ -544,9 +544,11 @@ def test_parks_the_mujoco_vehicle_with_the_sampled_defaults(system, case, t_fina
     """Nominal physics parking (docs/physics_parking.md): within 2 cm in every position and
     1 deg in every angle, ``tol`` = 1 deg held for 0.2 s."""
     import envs
-    from experiments.tables.physics_parking import parallel_start, within_threshold
+    from experiments import scenarios
+    from experiments.tables.physics_parking import within_threshold
 
-    x0 = (parallel_start(system) if case == "parallel" else systems.get(system).cases[case].x0)
+    x0 = (scenarios.parking_cases(system)["parallel"] if case == "parallel"
+          else systems.get(system).cases[case].x0)
     ctrl = controllers.make(system, "interception", backend="mujoco")
     tr = envs.make(system, "mujoco").rollout(ctrl, np.array(x0, float), t_final,
                                              tol=math.radians(1.0))
