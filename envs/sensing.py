@@ -49,7 +49,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -120,13 +120,16 @@ class SensorModel:
                              f"{self.outlier_probability!r}")
 
 
+_NOISE_BLOCK = 256
+"""Gyro noise draws per call of the generator."""
+
+
 def _quantise(angle: float, counts: int) -> float:
     step = 2.0 * math.pi / counts
     return step * math.floor(angle / step)
 
 
-@dataclass
-class _Tick:
+class _Tick(NamedTuple):
     """One prediction of the filter: its odometry and the estimate after it (``P`` row-major,
     4 x 4)."""
 
@@ -175,6 +178,7 @@ class Estimator:
         self._r_diag = (c.fix_position_sigma ** 2, c.fix_position_sigma ** 2,
                         c.fix_heading_sigma ** 2)
         self._R = np.diag(self._r_diag)
+        self._r_sqrt = tuple(math.sqrt(v) for v in self._r_diag)
         # per-tick constants of the prediction
         self._quant = (2.0 * math.pi / c.wheel_counts) * max(self.wheel_radius) / math.sqrt(6.0)
         self._sg2 = c.gyro_arw ** 2 * self.dt
@@ -189,6 +193,8 @@ class Estimator:
         # one stream per noise source, so that changing one sensor leaves the others' draws
         bias, gyro, fixes = np.random.SeedSequence(self.seed).spawn(3)
         self._gyro_rng = np.random.default_rng(gyro)
+        # drawn in blocks: the same stream as one draw per tick, without a call per tick
+        self._gyro_noise: list[float] = []
         self._rng = np.random.default_rng(fixes)
         self._bias = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
         self._wheels = self._read_wheels(qpos)
@@ -214,8 +220,10 @@ class Estimator:
         (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
         d = 0.5 * (r0 * (wheels[0] - w0) + r1 * (wheels[1] - w1))
         self._wheels = wheels
+        if not self._gyro_noise:
+            self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
         g = (yaw - self._yaw_true) + self._bias * self.dt \
-            + self._arw_tick * float(self._gyro_rng.standard_normal())
+            + self._arw_tick * self._gyro_noise.pop()
         self._yaw_true = yaw
         self._s, self._P = self._predict(self._s, self._P, d, g)
         self._history.append(_Tick(d, g, self._s, self._P, (x, y, yaw)))
@@ -310,43 +318,55 @@ class Estimator:
 
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
-        the ticks since again."""
+        the ticks since again. Plain floats, in the order of operations of the matrix
+        products ``K = P H^T S^-1``, ``s + K nu`` and the Joseph form
+        ``(I - K H) P (I - K H)^T + K R K^T``."""
         c = self.sensors
         old = self._history[0]
         tx, ty, tyaw = old.truth
-        noise = self._rng.standard_normal(3) * np.sqrt(np.array(self._r_diag))
-        z = np.array([tx, ty, tyaw]) + noise
+        n0, n1, n2 = self._rng.standard_normal(3).tolist()
+        q0, q1, q2 = self._r_sqrt
+        z0, z1, z2 = tx + n0 * q0, ty + n1 * q1, tyaw + n2 * q2
         if c.outlier_probability > 0 and self._rng.random() < c.outlier_probability:
             a = self._rng.uniform(-math.pi, math.pi)
-            z[:2] += c.outlier_offset * np.array([math.cos(a), math.sin(a)])
+            z0 += c.outlier_offset * math.cos(a)
+            z1 += c.outlier_offset * math.sin(a)
         s, P = old.s, old.P
-        nu = [float(z[0]) - s[0], float(z[1]) - s[1], wrap_angle(float(z[2]) - s[2])]
-        R = self._r_diag
+        nu0, nu1, nu2 = z0 - s[0], z1 - s[1], wrap_angle(z2 - s[2])
+        R0, R1, R2 = R = self._r_diag
         # S = H P H^T + R (3 x 3, symmetric) and its inverse by cofactors
-        S = [[P[0] + R[0], P[1], P[2]], [P[4], P[5] + R[1], P[6]], [P[8], P[9], P[10] + R[2]]]
-        Si = _inverse3(S)
-        nis = sum(nu[i] * Si[i][j] * nu[j] for i in range(3) for j in range(3))
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = _inverse3(
+            [[P[0] + R0, P[1], P[2]], [P[4], P[5] + R1, P[6]], [P[8], P[9], P[10] + R2]])
+        nis = (nu0 * a00 * nu0 + nu0 * a01 * nu1 + nu0 * a02 * nu2
+               + nu1 * a10 * nu0 + nu1 * a11 * nu1 + nu1 * a12 * nu2
+               + nu2 * a20 * nu0 + nu2 * a21 * nu1 + nu2 * a22 * nu2)
         self.nis.append(nis)
         if nis > c.gate:
             self.fixes_rejected += 1
             return
         self.fixes_used += 1
-        # K = P H^T S^-1 (4 x 3), s += K nu, P = (I - K H) P (I - K H)^T + K R K^T
-        PH = [[P[4 * i + j] for j in range(3)] for i in range(4)]
-        K = [[sum(PH[i][k] * Si[k][j] for k in range(3)) for j in range(3)] for i in range(4)]
-        s = tuple(s[i] + sum(K[i][j] * nu[j] for j in range(3)) for i in range(4))
-        IKH = [[(1.0 if i == j else 0.0) - (K[i][j] if j < 3 else 0.0) for j in range(4)]
-               for i in range(4)]
-        Pm = [[P[4 * i + j] for j in range(4)] for i in range(4)]
-        A = [[sum(IKH[i][k] * Pm[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
-        P = tuple(sum(A[i][k] * IKH[j][k] for k in range(4))
-                  + sum(K[i][k] * R[k] * K[j][k] for k in range(3))
-                  for i in range(4) for j in range(4))
+        K = []
+        for i in range(4):
+            p0, p1, p2 = P[4 * i], P[4 * i + 1], P[4 * i + 2]
+            K.append((p0 * a00 + p1 * a10 + p2 * a20, p0 * a01 + p1 * a11 + p2 * a21,
+                      p0 * a02 + p1 * a12 + p2 * a22))
+        s = tuple(s[i] + (K[i][0] * nu0 + K[i][1] * nu1 + K[i][2] * nu2) for i in range(4))
+        IKH = [((1.0 if i == 0 else 0.0) - K[i][0], (1.0 if i == 1 else 0.0) - K[i][1],
+                (1.0 if i == 2 else 0.0) - K[i][2], 1.0 if i == 3 else 0.0) for i in range(4)]
+        P0, P1, P2, P3 = P[0:4], P[4:8], P[8:12], P[12:16]
+        A = [tuple(r0 * P0[j] + r1 * P1[j] + r2 * P2[j] + r3 * P3[j] for j in range(4))
+             for r0, r1, r2, r3 in IKH]
+        KR = [(k0 * R0, k1 * R1, k2 * R2) for k0, k1, k2 in K]
+        P = tuple((Ai[0] * Ij[0] + Ai[1] * Ij[1] + Ai[2] * Ij[2] + Ai[3] * Ij[3])
+                  + (KRi[0] * Kj[0] + KRi[1] * Kj[1] + KRi[2] * Kj[2])
+                  for Ai, KRi in zip(A, KR) for Ij, Kj in zip(IKH, K))
         ticks = list(self._history)
         ticks[0] = _Tick(old.d, old.g, s, P, old.truth)
+        predict = self._predict
         for k in range(1, len(ticks)):
-            s, P = self._predict(s, P, ticks[k].d, ticks[k].g)
-            ticks[k] = _Tick(ticks[k].d, ticks[k].g, s, P, ticks[k].truth)
+            t = ticks[k]
+            s, P = predict(s, P, t.d, t.g)
+            ticks[k] = _Tick(t.d, t.g, s, P, t.truth)
         self._history = deque(ticks, maxlen=self._lag + 1)
         self._s, self._P = s, P
 
