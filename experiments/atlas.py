@@ -70,7 +70,7 @@ from experiments.atlas_report import (
     write_plots,
 )
 from experiments.sweep import sigterm_interrupts, sweep
-from experiments.sweep_executors import Progress
+from experiments.sweep_executors import LocalPool, Progress
 from experiments.sweep_run import BACKENDS, RECORD_CHOICES
 from experiments.sweep_table import (
     COLUMNS,
@@ -147,6 +147,9 @@ def atlas(config: AtlasConfig, out: str | os.PathLike, workers: int = 1,
     # Ray installs its own SIGTERM handler; the caller's comes back once Ray is shut down
     previous_term = signal.getsignal(signal.SIGTERM)
     ray_started = backend == "ray" and _start_ray(address, workers)
+    # one set of local workers for every cell: a pool per cell would start and warm up
+    # its workers hundreds of times
+    pool = LocalPool(workers) if backend == "local" else None
     try:
         for c, f in curves:
             rates: list[float] = []
@@ -157,12 +160,19 @@ def atlas(config: AtlasConfig, out: str | os.PathLike, workers: int = 1,
                     continue
                 d = cell_dir(out, c, f, m)
                 summary = sweep(cfg.cell(c, f, m), d, workers=workers, backend=backend,
-                                address=address, resume=d.exists(), bar=bar)
+                                address=address, resume=d.exists(), bar=bar, pool=pool)
                 ran += summary.ran
                 cell_rows = read_table(d)
                 rows[(c, f, m)] = cell_rows
                 rates.append(sum(success(r) for r in cell_rows) / len(cell_rows))
+    except BaseException:
+        if pool is not None:
+            pool.kill()
+            pool = None
+        raise
     finally:
+        if pool is not None:
+            pool.close()
         bar.close()
         if ray_started:
             import ray

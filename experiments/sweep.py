@@ -38,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from experiments.sweep_executors import Progress, local_runs, ray_runs
+from experiments.sweep_executors import LocalPool, Progress, local_runs, ray_runs
 from experiments.sweep_lock import SweepLock
 from experiments.sweep_run import (
     BACKENDS,
@@ -226,14 +226,17 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def sweep(config: SweepConfig, out: str | os.PathLike, workers: int = 1,
           backend: str = "local", address: str | None = None, resume: bool = False,
-          progress: bool = True, bar: Progress | None = None) -> SweepSummary:
+          progress: bool = True, bar: Progress | None = None,
+          pool: LocalPool | None = None) -> SweepSummary:
     """Run the sweep ``config`` into directory ``out`` (see the module docstring).
 
     Rows are written as runs finish (append + flush per row). ``KeyboardInterrupt``
     (Ctrl-C, or SIGTERM through the CLI) stops the sweep after flushing what finished; the
     rows on disk are then a subset that ``resume=True`` completes. ``bar``: a progress bar
     shared with a caller that runs several sweeps (``experiments.atlas``); it is advanced
-    by this sweep's rows, the ones already done included, and left open.
+    by this sweep's rows, the ones already done included, and left open. ``pool``: local
+    worker processes shared with the caller's other sweeps (``backend="local"``; its worker
+    count replaces ``workers``), left running.
     """
     start = time.perf_counter()
     config.validate()
@@ -254,12 +257,13 @@ def sweep(config: SweepConfig, out: str | os.PathLike, workers: int = 1,
                          f"{exc.strerror or exc}") from None
     with SweepLock(out):
         return _sweep_locked(config, out, workers, backend, address, resume, progress, start,
-                             bar)
+                             bar, pool)
 
 
 def _sweep_locked(config: SweepConfig, out: Path, workers: int, backend: str,
                   address: str | None, resume: bool, progress: bool,
-                  start: float, bar: Progress | None) -> SweepSummary:
+                  start: float, bar: Progress | None,
+                  pool: LocalPool | None = None) -> SweepSummary:
     done, cfg, moved = _prepare(config, out, resume)
     todo = [i for i in range(cfg.n) if i not in done]
     own_bar = bar is None
@@ -289,7 +293,7 @@ def _sweep_locked(config: SweepConfig, out: Path, workers: int, backend: str,
         try:
             if todo:
                 if backend == "local":
-                    local_runs(cfg, todo, out, workers, emit)
+                    local_runs(cfg, todo, out, workers, emit, pool)
                 else:
                     ray_runs(cfg, todo, out, workers, address, emit)
         finally:

@@ -20,7 +20,7 @@ from typing import Any, Callable, Iterable, Mapping
 from experiments.sweep_run import CRASHED, ERROR, SweepConfig, failed_row, run_one
 from experiments.sweep_table import SweepError
 
-__all__ = ["Progress", "local_runs", "ray_runs"]
+__all__ = ["LocalPool", "Progress", "local_runs", "ray_runs"]
 
 
 class Progress:
@@ -108,26 +108,66 @@ def _warm_up(config: Mapping[str, Any]) -> int:
     return os.getpid()
 
 
+class LocalPool:
+    """The worker processes of local sweeps, kept from one sweep to the next: an atlas runs
+    hundreds of small sweeps, and a new pool per sweep would pay the workers' start and
+    warm-up each time. ``get`` returns the pool (started and warmed up for the sweep's
+    configuration), ``rebuild`` replaces a pool broken by a dying worker, ``close`` joins
+    the workers and ``kill`` stops them now. Used as a context manager it closes on a normal
+    exit and kills on an exception."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self._ctx = _context()  # decided once: the parent is single-threaded between pools
+        self._executor: ProcessPoolExecutor | None = None
+
+    def get(self, config: Mapping[str, Any]) -> ProcessPoolExecutor:
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
+                                                 initializer=_worker_init)
+        for f in [self._executor.submit(_warm_up, config) for _ in range(self.workers)]:
+            f.result()
+        return self._executor
+
+    def rebuild(self, config: Mapping[str, Any]) -> ProcessPoolExecutor:
+        self.close()
+        return self.get(config)
+
+    def close(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)  # joins its manager thread
+            self._executor = None
+
+    def kill(self) -> None:
+        if self._executor is not None:
+            _kill_workers(self._executor)
+            self._executor = None
+
+    def __enter__(self) -> "LocalPool":
+        return self
+
+    def __exit__(self, kind: Any, *_: Any) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.kill()
+
+
 def local_runs(cfg: SweepConfig, indices: Iterable[int], out: Path, workers: int,
-                emit: Callable[[dict], None]) -> None:
+               emit: Callable[[dict], None], pool: LocalPool | None = None) -> None:
     """Run ``indices`` on a process pool, ``emit`` each row as it finishes. A pool broken
     by a dying worker is rebuilt; the runs that were in flight are then retried one at a time,
-    and one that breaks the pool alone becomes a ``crashed`` row."""
+    and one that breaks the pool alone becomes a ``crashed`` row. ``pool``: workers kept by
+    the caller across sweeps (its own worker count is used); otherwise a pool of ``workers``
+    for this sweep alone."""
     conf = cfg.to_dict()
     pending = deque(indices)
     suspects: deque[int] = deque()
-    executor: ProcessPoolExecutor | None = None
-
-    ctx = _context()  # decided once: the parent is single-threaded again between pools
-
-    def new_pool() -> ProcessPoolExecutor:
-        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
-        for f in [ex.submit(_warm_up, conf) for _ in range(workers)]:
-            f.result()
-        return ex
-
+    own = pool is None
+    workers = workers if pool is None else pool.workers
+    pool = LocalPool(workers) if pool is None else pool
     try:
-        executor = new_pool()
+        executor = pool.get(conf)
         running: dict[Future, int] = {}
         isolated = False  # the one run in flight is a suspect, alone in the pool
         while pending or suspects or running:
@@ -155,22 +195,19 @@ def local_runs(cfg: SweepConfig, indices: Iterable[int], out: Path, workers: int
                 continue
             broken.extend(running.values())  # the rest of the pool went down with it
             running.clear()
-            executor.shutdown(wait=True, cancel_futures=True)  # joins its manager thread
-            executor = new_pool()
+            executor = pool.rebuild(conf)
             if isolated:
                 emit(failed_row(cfg, broken[0], CRASHED,
-                                 "the worker process died during this run (e.g. a "
-                                 "segmentation fault in the simulator)"))
+                                "the worker process died during this run (e.g. a "
+                                "segmentation fault in the simulator)"))
             else:
                 suspects.extend(sorted(broken))
     except BaseException:
-        if executor is not None:
-            _kill_workers(executor)
-            executor = None
+        pool.kill()
         raise
     finally:
-        if executor is not None:
-            executor.shutdown(wait=True, cancel_futures=True)
+        if own:
+            pool.close()
 
 
 def _context() -> multiprocessing.context.BaseContext:

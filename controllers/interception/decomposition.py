@@ -32,6 +32,7 @@ prediction) in the command that follows it.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -179,6 +180,35 @@ def sinusoid_displacement(G, pattern: SinusoidPattern, gains: dict[str, float], 
     return sol.y[:, -1] - z0
 
 
+def _tabulated(G, pattern: SinusoidPattern, gains: dict[str, float], T: float,
+               n: int) -> np.ndarray:
+    """The one-period displacements from the set point with the scaled gain at ``rho`` times
+    its value, for the table's ``rho`` in [-1, 1] (rows)."""
+    return np.array([sinusoid_displacement(G, pattern, _scaled_gains(gains, pattern, r), T,
+                                           np.zeros(n))
+                     for r in np.linspace(-1.0, 1.0, _TABLE_POINTS)])
+
+
+def _scaled_gains(gains: dict[str, float], pattern: SinusoidPattern, rho: float
+                  ) -> dict[str, float]:
+    """``gains`` with the pattern's scaled gain times ``rho``."""
+    g = dict(gains)
+    g[pattern.scaled] = rho * g[pattern.scaled]
+    return g
+
+
+@lru_cache(maxsize=64)
+def _displacement_table(vehicle: str, example: str, pattern: SinusoidPattern,
+                        gains: tuple[tuple[str, float], ...], T: float) -> np.ndarray:
+    """:func:`_tabulated` for a catalogue vehicle and one of its examples: a pure function of
+    its arguments, computed once per process (each run of a sweep builds the controller
+    again, and the integrations are most of its construction)."""
+    ex = EXAMPLES[example]
+    sys = systems.get(vehicle)
+    form = Chapter4Form.of(sys, ex.ordering, ex.s1_size)
+    return _tabulated(form.G(), pattern, dict(gains), T, sys.n)
+
+
 @dataclass
 class SinusoidStep:
     """One sinusoid step of the strategy with its one-period displacement table.
@@ -199,13 +229,19 @@ class SinusoidStep:
     table_vectors: np.ndarray = field(init=False)
     _inverse: PchipInterpolator | None = field(init=False, default=None, repr=False)
 
-    def tabulate(self, G, n: int) -> None:
+    def tabulate(self, G, n: int, vehicle: DriftFreeSystem | None = None,
+                 example: DecompositionExample | None = None) -> None:
         """Integrate one period from the set point for every ``rho`` of the table (DOP853,
-        tolerances 1e-11)."""
+        tolerances 1e-11). With the catalogue's ``vehicle`` and the ``example`` whose ``G`` it
+        is, the table is computed once per process (:func:`_displacement_table`)."""
         rho = np.linspace(-1.0, 1.0, _TABLE_POINTS)
         self.table_rho = rho
-        self.table_vectors = np.array([sinusoid_displacement(G, self.pattern, self._gains(r),
-                                                             self.T, np.zeros(n)) for r in rho])
+        if vehicle is not None and example is not None and vehicle is systems.get(vehicle.name):
+            self.table_vectors = _displacement_table(
+                vehicle.name, example.key, self.pattern, tuple(sorted(self.gains.items())),
+                self.T).copy()
+        else:
+            self.table_vectors = _tabulated(G, self.pattern, self.gains, self.T, n)
         d = self.table_vectors[:, self.pattern.target]
         self.table_displacement = d
         steps = np.diff(d)
@@ -217,9 +253,7 @@ class SinusoidStep:
         self._inverse = PchipInterpolator(d[order], rho[order])
 
     def _gains(self, rho: float) -> dict[str, float]:
-        g = dict(self.gains)
-        g[self.pattern.scaled] = rho * g[self.pattern.scaled]
-        return g
+        return _scaled_gains(self.gains, self.pattern, rho)
 
     @property
     def full_displacement(self) -> float:
@@ -506,7 +540,7 @@ def build(vehicle: DriftFreeSystem, example: DecompositionExample, printed: bool
     steps = []
     for p in example.patterns:
         step = SinusoidStep(p, {g: float(gains[g]) for g in p.gains}, Ts, variant, vehicle.m)
-        step.tabulate(G, vehicle.n)
+        step.tabulate(G, vehicle.n, vehicle, example)
         steps.append(step)
     return DecompositionController(example, vehicle, inner, steps, eps0=eps0,
                                    eps_fraction=eps_fraction, eps_divisor=eps_divisor,

@@ -155,6 +155,41 @@ def test_crashing_and_raising_runs_become_rows_and_the_sweep_goes_on(tmp_path, m
         assert rows[k]["status"] in STATUSES and rows[k]["n_samples"] > 0
 
 
+def test_sweeps_sharing_a_pool_give_their_own_tables_and_survive_a_dying_worker(
+        tmp_path, monkeypatch):
+    """An atlas runs its cells on one ``LocalPool``: each sweep's table is the one it gets
+    alone, and a worker that dies in one sweep is replaced for the next."""
+    if threading.active_count() != 1:
+        pytest.skip("needs the fork start method (a single-threaded test process) so that "
+                    "the workers inherit the patched envs.make")
+    import dataclasses
+
+    import envs
+    from experiments.sweep_executors import LocalPool
+
+    other = dataclasses.replace(SHORT, seed=4)
+    S.sweep(SHORT, tmp_path / "alone", workers=2, progress=False)
+    S.sweep(other, tmp_path / "other-alone", workers=2, progress=False)
+    base = SHORT.scenario()
+    crash = P.sample("friction", "moderate", base, P.run_seed(3, 2)).record["friction_scale"]
+    real_make = envs.make
+
+    def make(system, backend="kinematic", **options):
+        if options.get("friction_scale") == crash:
+            os._exit(3)
+        return real_make(system, backend, **options)
+
+    monkeypatch.setattr(envs, "make", make)
+    with LocalPool(2) as pool:
+        S.sweep(SHORT, tmp_path / "first", workers=2, progress=False, pool=pool)
+        S.sweep(other, tmp_path / "second", workers=2, progress=False, pool=pool)
+    first = S.read_table(tmp_path / "first")
+    assert first[2]["status"] == S.CRASHED
+    assert [r for r in first if r["index"] != 2] == [
+        r for r in S.read_table(tmp_path / "alone") if r["index"] != 2]
+    assert S.read_table(tmp_path / "second") == S.read_table(tmp_path / "other-alone")
+
+
 def test_a_run_over_its_wall_clock_budget_is_a_wall_timeout_row(tmp_path):
     cfg = S.SweepConfig(system="unicycle", controller="polar", family="none", n=2, seed=0,
                         env="mujoco", t_final=30.0, run_timeout=0.05)

@@ -567,3 +567,23 @@ def test_a_singular_held_prediction_is_a_controller_failure():
     assert ext.flow(np.array([1.0]), np.array([1.0]), 0.5)[0] == pytest.approx(2.0, rel=1e-9)
     with pytest.raises(ControllerFailure, match="held extended flow failed"):
         ext.flow(np.array([1.0]), np.array([1.0]), 2.0)
+
+
+def test_the_sinusoid_tables_are_computed_once_per_process_and_are_the_integrations():
+    """Every run of a sweep builds its controller again; the one-period displacement tables
+    (most of the construction) come from a per-process cache, equal to integrating them."""
+    from controllers.interception import decomposition as D
+
+    D._displacement_table.cache_clear()
+    a = controllers.make("trailer_robot", "interception")
+    b = controllers.make("trailer_robot", "interception")
+    info = D._displacement_table.cache_info()
+    assert info.misses == len([s for _, s in a.steps if s is not None]) and info.hits >= 1
+    for (_, sa), (_, sb) in zip(a.steps, b.steps):
+        if sa is None:
+            continue
+        assert sa.table_vectors is not sb.table_vectors  # each controller owns its table
+        G = D.Chapter4Form.of(systems.get("trailer_robot"), a.example.ordering,
+                              a.example.s1_size).G()
+        np.testing.assert_array_equal(
+            sa.table_vectors, D._tabulated(G, sa.pattern, sa.gains, sa.T, 5))
