@@ -58,15 +58,15 @@ which on the kinematic backend replaces the strategy's exact switching surfaces 
 
 from __future__ import annotations
 
-import math
-from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from envs.control import CONTROL_TIMESTEP, Command, Controller
+from envs.control import CONTROL_TIMESTEP, Controller
 from envs.drift_free import DriftFreeSystem
+# The loop wrapper of the loop families, re-exported: the families' users import it from here.
+from experiments.perturbed_loop import PerturbedLoop
 from experiments.perturbation_ranges import (
     FAMILIES,
     LOOP_FAMILIES,
@@ -277,109 +277,6 @@ _WORLD_OPTIONS = ("steer_slew_rate", "steer_torque_limit", "sensing", "sensing_s
                   "slope_pitch", "slope_roll", "rough_rms", "rough_correlation", "rough_seed",
                   "ice_x", "ice_y", "ice_length", "ice_width", "ice_friction", "push_force",
                   "push_direction", "push_time", "push_duration")
-
-
-# -- the loop wrapper ---------------------------------------------------------------------
-
-
-class PerturbedLoop:
-    """A controller seen through a delayed, lagging, miscalibrated actuator and a noisy sensor.
-
-    Called once per control period ``h`` (the MuJoCo env's control tick; on the kinematic
-    backend every command carries ``until = t + h`` and no guards, so the ideal model is
-    sampled at ``h`` too). At tick ``k`` (time ``t_k``):
-
-    1. the inner controller sees ``x_k + n_k``, ``n_k ~ N(0, σ²)`` per state (position σ for
-       non-angle states, angle σ for angles), and commands ``c_k`` (its input at ``t_k``);
-    2. the command reaches the actuator ``D = i + f`` periods late (``0 <= f < 1``): over
-       ``[t_k, t_k + h)`` the delayed piecewise-constant signal is ``c_{k-i}`` then, from
-       ``t_k + (1 - f) h``, ``c_{k-i-1}``; before the start it is zero (vehicle at rest);
-    3. each input ``j`` is realised with gain ``g_j`` through a first-order lag
-       ``τ_j y' = g_j d - y`` (``y(0) = 0``), solved exactly over each constant piece.
-
-    The input applied over the tick is the tick average of ``y``: the MuJoCo vehicles are
-    velocity-actuated with integrated position targets, so the average rate gives the exact
-    position reached at the end of the tick.
-    """
-
-    def __init__(self, inner: Controller, system: DriftFreeSystem, control_timestep: float,
-                 gain: Sequence[float] | None = None, lag: Sequence[float] | None = None,
-                 delay: float = 0.0, noise: tuple[float, float, int] | None = None) -> None:
-        if not (control_timestep > 0 and math.isfinite(control_timestep)):
-            raise PerturbationError(f"control_timestep must be a positive number of seconds, "
-                                    f"got {control_timestep!r}")
-        m = system.m
-        self.inner, self.system = inner, system
-        self.control_timestep = float(control_timestep)
-        self.gain = np.ones(m) if gain is None else np.asarray(gain, dtype=float)
-        self.lag = np.zeros(m) if lag is None else np.asarray(lag, dtype=float)
-        if self.gain.shape != (m,) or self.lag.shape != (m,) or np.any(self.lag < 0):
-            raise PerturbationError(f"gain and lag need {m} values (lags >= 0), got "
-                                    f"{self.gain.tolist()} and {self.lag.tolist()}")
-        if not (delay >= 0 and math.isfinite(delay)):
-            raise PerturbationError(f"delay must be >= 0 control periods, got {delay!r}")
-        self.delay = float(delay)
-        self._whole = int(math.floor(self.delay))
-        self._frac = self.delay - self._whole
-        self.noise = noise
-        angles = system.angle_mask
-        if noise is not None:
-            self._sigma = np.where(angles, noise[1], noise[0])
-        self._reset_state()
-
-    def _reset_state(self) -> None:
-        m = self.system.m
-        self._history: deque[np.ndarray] = deque(maxlen=self._whole + 2)
-        self._y = np.zeros(m)
-        self._rng = np.random.default_rng(self.noise[2]) if self.noise is not None else None
-
-    def measured(self, x: np.ndarray) -> np.ndarray:
-        """The state the inner controller sees (draws the next noise sample)."""
-        if self._rng is None:
-            return np.array(x, dtype=float)
-        return np.asarray(x, dtype=float) + self._sigma * self._rng.standard_normal(len(x))
-
-    def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
-        self._reset_state()
-        self.inner.reset(self.measured(x0), t0)
-
-    def _delayed(self, lag_back: int) -> np.ndarray:
-        """The command issued ``lag_back`` ticks ago (zero before the first)."""
-        if lag_back < len(self._history):
-            return self._history[-1 - lag_back]
-        return np.zeros(self.system.m)
-
-    def _through_lag(self, d: np.ndarray, duration: float) -> np.ndarray:
-        """Integral of ``y`` over a piece of constant actuator demand ``d``; advances ``y``."""
-        target = self.gain * d
-        out = np.empty_like(target)
-        for j, tau in enumerate(self.lag):
-            y0 = self._y[j]
-            if tau == 0.0:
-                out[j] = target[j] * duration
-                self._y[j] = target[j]
-                continue
-            decay = math.exp(-duration / tau)
-            out[j] = target[j] * duration + (y0 - target[j]) * tau * (1.0 - decay)
-            self._y[j] = target[j] + (y0 - target[j]) * decay
-        return out
-
-    def __call__(self, t: float, x: np.ndarray) -> Command:
-        seen = self.measured(x)
-        cmd = self.inner(t, seen.copy())
-        # c_k: the command's input at t_k; a state feedback is evaluated at the state the
-        # inner controller saw (the sensor's), as the physics loop does with its measurement.
-        self._history.append(cmd.input(t, seen).copy())
-        h = self.control_timestep
-        # Within the tick the delayed signal is the older command first, then the newer one.
-        older, newer = self._delayed(self._whole + 1), self._delayed(self._whole)
-        first = self._frac * h
-        area = np.zeros(self.system.m)
-        if first > 0.0:
-            area += self._through_lag(older, first)
-        area += self._through_lag(newer, h - first)
-        diagnostics = dict(cmd.diagnostics)
-        return Command(u=area / h, phase=cmd.phase, diagnostics=diagnostics, until=t + h)
 
 
 # -- sampling -----------------------------------------------------------------------------
