@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import lru_cache
 from typing import Any, Mapping
 
 import mujoco
@@ -111,17 +112,10 @@ class Terrain:
 
     def heights(self) -> np.ndarray:
         """(n, n) rough-ground heights [m], mean 0 and RMS ``rough_rms`` (Gaussian white noise
-        smoothed by a Gaussian kernel of the correlation length, in Fourier space)."""
-        n = int(round(ROUGH_EXTENT / ROUGH_CELL)) + 1
-        rng = np.random.default_rng(int(self.rough_seed))
-        white = rng.standard_normal((n, n))
-        k = np.fft.fftfreq(n, d=ROUGH_CELL) * 2.0 * math.pi
-        kx, ky = np.meshgrid(k, k, indexing="ij")
-        # a Gaussian correlation exp(-d^2 / l^2) has spectrum ~ exp(-k^2 l^2 / 4)
-        filt = np.exp(-(kx ** 2 + ky ** 2) * self.rough_correlation ** 2 / 8.0)
-        h = np.real(np.fft.ifft2(np.fft.fft2(white) * filt))
-        h -= h.mean()
-        return h * (self.rough_rms / h.std())
+        smoothed by a Gaussian kernel of the correlation length, in Fourier space); read-only,
+        computed once per process for the same parameters (:func:`_rough_heights`)."""
+        return _rough_heights(float(self.rough_rms), float(self.rough_correlation),
+                              int(self.rough_seed))
 
     def edit(self, spec: mujoco.MjSpec) -> None:
         """Add the ice sheet and the rough ground to a scene's spec (before compiling)."""
@@ -153,7 +147,7 @@ class Terrain:
         """Height of the ground at ``(x, y)`` (0 on flat ground; bilinear on rough ground)."""
         if self.rough_rms <= 0:
             return 0.0
-        h = self._cached_heights()
+        h = self.heights()
         u = (x + ROUGH_EXTENT / 2) / ROUGH_CELL
         v = (y + ROUGH_EXTENT / 2) / ROUGH_CELL
         n = h.shape[0] - 1
@@ -163,12 +157,22 @@ class Terrain:
         return float((1 - a) * (1 - b) * h[j, i] + a * (1 - b) * h[j, i + 1]
                      + (1 - a) * b * h[j + 1, i] + a * b * h[j + 1, i + 1])
 
-    def _cached_heights(self) -> np.ndarray:
-        cache = self.__dict__.get("_heights")
-        if cache is None:
-            cache = self.heights()
-            object.__setattr__(self, "_heights", cache)
-        return cache
+@lru_cache(maxsize=8)
+def _rough_heights(rms: float, correlation: float, seed: int) -> np.ndarray:
+    """The heights of :meth:`Terrain.heights`, a pure function of its parameters (a sweep's
+    runs compile their scene again, and the FFTs of the grid are most of that)."""
+    n = int(round(ROUGH_EXTENT / ROUGH_CELL)) + 1
+    rng = np.random.default_rng(seed)
+    white = rng.standard_normal((n, n))
+    k = np.fft.fftfreq(n, d=ROUGH_CELL) * 2.0 * math.pi
+    kx, ky = np.meshgrid(k, k, indexing="ij")
+    # a Gaussian correlation exp(-d^2 / l^2) has spectrum ~ exp(-k^2 l^2 / 4)
+    filt = np.exp(-(kx ** 2 + ky ** 2) * correlation ** 2 / 8.0)
+    h = np.real(np.fft.ifft2(np.fft.fft2(white) * filt))
+    h -= h.mean()
+    h = h * (rms / h.std())
+    h.flags.writeable = False
+    return h
 
 
 TERRAIN_OPTIONS = tuple(f.name for f in fields(Terrain))
