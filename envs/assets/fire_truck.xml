@@ -4,9 +4,13 @@
 
   Cab: steered front axle (Ackermann, free-rolling wheels) and a rigid rear axle whose two
   wheels are driven (rear-wheel drive, with per-wheel speeds as an electronic differential).
-  Cab wheelbase l0 = 1 m. The trailer is hitched axle-to-axle: a yaw hinge over the cab's
-  rear-axle midpoint (the origin of body "cab"); its rear axle, l1 = 1 m behind the hitch, is
-  steered by the tiller (Ackermann about the trailer's instantaneous centre, free-rolling wheels).
+  Cab wheelbase l0 = 1 m. The trailer is hitched axle-to-axle: a ball coupling over the cab's
+  rear-axle midpoint (the origin of body "cab"): the yaw hinge "hitch" and a free pitch and
+  roll, so that the trailer rests on the hitch and its own axle and the cab's driven axle keeps
+  its load whatever the wheels' radii (a yaw hinge alone makes the three axles one frame that
+  rests on three of its six wheels, and a small difference of radii lifts the driven axle).
+  The trailer's rear axle, l1 = 1 m behind the hitch, is steered by the tiller (Ackermann
+  about the trailer's instantaneous centre, free-rolling wheels).
   Thesis state (phi1, phi0, x, y, theta0, theta1): phi1 the virtual trailer (tiller) steering
   angle relative to the trailer, phi0 the virtual front steering angle relative to the cab,
   (x, y) the cab's rear-axle midpoint, theta0 the cab yaw, theta1 the trailer yaw.
@@ -17,7 +21,8 @@
   |phi0|, |phi1| <= 1.0 rad, steering joints limited to +-1.25 rad.
   Masses: cab 40 kg, trailer 20 kg (centre of mass 0.4 m ahead of its axle, so 40 % of it
   rests on the hitch), wheels 1.5 kg, knuckles 0.5 kg; total 71 kg.
-  Static loads: cab rear wheels 145 N, mu N R = 22 N m; drive torque limit 16 N m.
+  Static loads: cab front wheels 118 N, rear wheels 152 N (mu N R = 23 N m), trailer wheels
+  79 N; drive torque limit 16 N m.
 -->
 <mujoco model="fire_truck">
   <include file="vehicle_defaults.xml"/>
@@ -82,6 +87,8 @@
       <!-- trailer (ladder section): yaw hinge over the cab's rear-axle midpoint -->
       <body name="trailer" pos="0 0 0">
         <joint name="hitch" class="hitch_joint"/>
+        <joint name="hitch_pitch" class="hitch_tilt_joint" axis="0 1 0"/>
+        <joint name="hitch_roll" class="hitch_tilt_joint" axis="1 0 0"/>
         <!-- box 1.2 x 0.4 x 0.16 m, 20 kg, centre of mass 0.6 m behind the hitch -->
         <inertial pos="-0.6 0 0.05" mass="20" diaginertia="0.3093 2.4427 2.6667"/>
         <geom name="trailer_shell" class="trailer_visual" size="0.5 0.2 0.08" pos="-0.65 0 0.12"/>

@@ -2,8 +2,10 @@
   trailer_robot: the front-wheel-drive car of fwd_car.xml towing a one-axle trailer
   (thesis §3.6.3 eq. (3.120); docs/thesis/models.md#trailer_robot).
 
-  The trailer is hitched at the car's rear-axle midpoint (a yaw hinge at the origin of body
-  "chassis"), its axle d = 1 m behind the hitch, two free-rolling wheels. Car wheelbase l = 1 m.
+  The trailer is hitched at the car's rear-axle midpoint (a ball coupling at the origin of body
+  "chassis": the yaw hinge "hitch" and a free pitch and roll, so that the trailer rests on the
+  hitch and its own two wheels and the car keeps all four wheels' loads whatever the wheels'
+  radii), its axle d = 1 m behind the hitch, two free-rolling wheels. Car wheelbase l = 1 m.
   Thesis state (x1, x2, x3, x4, x5): (x1, x2) the car's rear-axle midpoint, x3 the virtual
   (bicycle) steering angle, x4 the car yaw, x5 the trailer yaw (= x4 + hitch angle).
   Inputs: u1 driving speed of the steered front wheels (the car's rear-axle speed is
@@ -12,7 +14,7 @@
   Sizes: wheel radius R = 0.15 m, track 0.50 m; virtual steering limit |x3| <= 1.0 rad.
   Masses: car 47 kg as fwd_car, trailer 15 kg + 2 wheels 1.5 kg (its centre of mass 0.25 m
   ahead of its axle: about a quarter of its weight rests on the hitch).
-  Static loads: car wheels 119-128 N, trailer wheels 71 N; mu N R = 17 N m on the driven
+  Static loads: car front wheels 118 N, rear wheels 131 N, trailer wheels 70 N; mu N R = 17 N m on the driven
   front wheels; drive torque limit 10 N m.
 -->
 <mujoco model="trailer_robot">
@@ -80,6 +82,8 @@
       <!-- trailer: yaw hinge at the rear-axle midpoint of the car -->
       <body name="trailer" pos="0 0 0">
         <joint name="hitch" class="hitch_joint"/>
+        <joint name="hitch_pitch" class="hitch_tilt_joint" axis="0 1 0"/>
+        <joint name="hitch_roll" class="hitch_tilt_joint" axis="1 0 0"/>
         <!-- load bed 1.1 x 0.4 x 0.16 m (inertia of a box), 15 kg, centre of mass 0.75 m behind the hitch -->
         <inertial pos="-0.75 0 0.05" mass="15" diaginertia="0.2320 1.5445 1.7125"/>
         <geom name="trailer_shell" class="trailer_visual" size="0.45 0.2 0.08" pos="-0.75 0 0.12"/>

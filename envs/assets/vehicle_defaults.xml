@@ -91,6 +91,13 @@
       <default class="hitch_joint">
         <joint type="hinge" axis="0 0 1" damping="0.01"/>
       </default>
+      <!-- Trailer coupling's pitch and roll (after the yaw hinge, about the trailer's own
+           lateral and longitudinal axes): a ball coupling, so that the trailer rests on the
+           hitch and its own wheels and every axle keeps its load when the wheels' radii or
+           the ground's height differ. -->
+      <default class="hitch_tilt_joint">
+        <joint type="hinge" damping="0.01" range="-0.3 0.3"/>
+      </default>
 
       <!-- Slip is read at a site on the non-spinning parent of each wheel, at the wheel's
            contact point (the wheel centre minus R along z); touch sites sit on the wheel. -->
