@@ -213,7 +213,13 @@ class Perturbation:
           its mass factor, so it is multiplied by ``inertia / mass`` factor here;
         * the true radius of each wheel's collision sphere (``geom_size``, ``geom_rbound``)
           while the vehicle keeps mapping wheel rates with the nominal radius it read at
-          construction — a calibration error of the wheel radius.
+          construction — a calibration error of the wheel radius. The wheel's centre moves
+          up by the change of radius (``body_pos`` of the wheel's body), so that its contact
+          stays at the nominal height: the chassis stays level and every wheel keeps its
+          load, as a sprung vehicle's suspension does (the MuJoCo vehicles have none, and a
+          rigid chassis on wheels of unequal radii rests on three of them, which lifts a
+          driven wheel off the floor). Its touch site grows with it, so that it still
+          encloses the contact.
 
         ``mj_setConst`` then recomputes the quantities derived from masses and inertias.
         """
@@ -232,6 +238,9 @@ class Perturbation:
             bid = model.body(body).id
             model.body_inertia[bid] *= float(inertia) / float(mass_scale.get(body, 1.0))
         for wheel, scale in r.get("wheel_radius_scale", {}).items():
+            collision = model.geom(f"{wheel}_collision").id
+            lift = (float(scale) - 1.0) * float(model.geom_size[collision, 0])
+            model.body_pos[model.geom_bodyid[collision], 2] += lift
             for suffix in ("_collision", "_visual"):
                 try:
                     gid = model.geom(f"{wheel}{suffix}").id
@@ -239,6 +248,10 @@ class Perturbation:
                     continue
                 model.geom_size[gid, 0] *= float(scale)
                 model.geom_rbound[gid] *= float(scale)
+            try:
+                model.site_size[model.site(f"{wheel}_touch").id, 0] *= float(scale)
+            except KeyError:
+                pass
         mujoco.mj_setConst(model, data)
 
     # loop level ---------------------------------------------------------------------------
