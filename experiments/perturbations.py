@@ -23,8 +23,9 @@ friction        one factor on every wheel's sliding friction               MjMod
 wheel_friction  an independent factor per wheel (same ranges)              MjModel geom_friction
 mass            per chassis / trailer body: a mass factor and an           MjModel body_mass,
                 inertia factor (±15 % / ±30 %)                             body_inertia
-wheel_radius    per wheel: true radius / nominal radius (±1.5 % / ±3 %)    MjModel geom_size
-                (the vehicle's wheel-rate mapping keeps the nominal one)
+wheel_radius    per wheel: true radius / nominal radius (±1.5 % / ±3 %)    MjModel geom_size,
+                (the vehicle's wheel-rate mapping keeps the nominal one;    body_pos
+                the wheel's centre moves with it, the contact stays)
 actuator        per input: gain (±10 % / ±20 %) and first-order lag        loop (input filter)
                 time constant (0…25 ms / 0…50 ms); on MuJoCo also the      + MjModel actuator
                 drive and steering servo gains (same ± range)              gainprm/biasprm
