@@ -57,7 +57,7 @@ def test_zero_input_stands_still_on_wheels_of_unequal_radii(name):
         record = P.sample("wheel_radius", "max", scenario, P.run_seed(seed, index)).record
         radii = record["wheel_radius_scale"]
         spread = max(radii.values()) - min(radii.values())
-        assert spread > 1e-3  # the wheels differ (the truck folded on 0.2 %)
+        assert spread > 1e-3  # the wheels do differ
         x, loads, angles = _stand(name, radii, x0)
         what = f"{name}, seed {seed} run {index}, radii {radii}"
         _assert_still(x, angles, what)
