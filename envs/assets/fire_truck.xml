@@ -84,7 +84,7 @@
         </body>
       </body>
 
-      <!-- trailer (ladder section): yaw hinge over the cab's rear-axle midpoint -->
+      <!-- trailer (ladder section): ball coupling over the cab's rear-axle midpoint -->
       <body name="trailer" pos="0 0 0">
         <joint name="hitch" class="hitch_joint"/>
         <joint name="hitch_pitch" class="hitch_tilt_joint" axis="0 1 0"/>

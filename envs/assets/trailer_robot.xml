@@ -14,8 +14,8 @@
   Sizes: wheel radius R = 0.15 m, track 0.50 m; virtual steering limit |x3| <= 1.0 rad.
   Masses: car 47 kg as fwd_car, trailer 15 kg + 2 wheels 1.5 kg (its centre of mass 0.25 m
   ahead of its axle: about a quarter of its weight rests on the hitch).
-  Static loads: car front wheels 118 N, rear wheels 131 N, trailer wheels 70 N; mu N R = 17 N m on the driven
-  front wheels; drive torque limit 10 N m.
+  Static loads: car front wheels 118 N, rear wheels 131 N, trailer wheels 70 N; mu N R =
+  17 N m on the driven front wheels; drive torque limit 10 N m.
 -->
 <mujoco model="trailer_robot">
   <include file="vehicle_defaults.xml"/>
@@ -79,7 +79,7 @@
         </body>
       </body>
 
-      <!-- trailer: yaw hinge at the rear-axle midpoint of the car -->
+      <!-- trailer: ball coupling at the rear-axle midpoint of the car -->
       <body name="trailer" pos="0 0 0">
         <joint name="hitch" class="hitch_joint"/>
         <joint name="hitch_pitch" class="hitch_tilt_joint" axis="0 1 0"/>
