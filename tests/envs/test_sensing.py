@@ -179,3 +179,20 @@ def env_system(name):
 def test_estimator_rejects_a_latency_off_the_tick():
     with pytest.raises(ValueError, match="multiple of the control tick"):
         Estimator("fused", SensorModel(fix_latency=0.015), 0.01, (0, 1), (0.1, 0.1), ())
+
+
+@pytest.mark.slow
+def test_the_committed_parking_table_regenerates():
+    """docs/sensing.md's "Parking with estimated state" is what ``python -m
+    experiments.tables.sensing`` prints today."""
+    from pathlib import Path
+
+    from tables import assert_same_table
+
+    from experiments.tables.sensing import markdown, rows
+
+    lines = (Path(__file__).resolve().parents[2] / "docs" / "sensing.md").read_text().splitlines()
+    start = next(k for k, line in enumerate(lines)
+                 if line.startswith("| vehicle | controller | sensing |"))
+    end = next(k for k in range(start, len(lines)) if not lines[k].startswith("|"))
+    assert_same_table(markdown(rows()), "\n".join(lines[start:end]), floor=0.0)
