@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.guiding.primitives import step_ahead
 from envs.angles import wrap_angle
 from envs.control import Command
 from envs.drift_free import DriftFreeSystem
@@ -53,6 +54,11 @@ def noise_ratio(dt: float, tau: float) -> float:
 class ModelFilter:
     """The filter of the module docstring for one system.
 
+    The estimate is kept as plain floats: the prediction's Euler steps are
+    :func:`~controllers.guiding.primitives.step_ahead` (numpy's bits of ``x + h G(x) u``) and
+    the relaxation is the same elementwise products and sums as numpy's, so the estimate is
+    the one of the array arithmetic at a fraction of its cost per tick.
+
     Attributes:
         system: the drift-free model whose fields predict the motion between calls.
         tau: the filter's time constant [s].
@@ -60,17 +66,18 @@ class ModelFilter:
 
     system: DriftFreeSystem
     tau: float
-    _x: np.ndarray | None = field(default=None, init=False, repr=False)
+    _x: list[float] | None = field(default=None, init=False, repr=False)
     _t: float = field(default=0.0, init=False, repr=False)
     _command: Command | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
-        self._angles = np.asarray(self.system.angle_mask, dtype=bool)
+        self._angles = tuple(bool(a) for a in self.system.angle_mask)
+        self._support = self.system.G_support
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         """Start from the measurement ``x0`` at ``t0``, no command in force."""
-        self._x = np.array(x0, dtype=float, copy=True)
+        self._x = np.asarray(x0, dtype=float).tolist()
         self._t = float(t0)
         self._command = None
 
@@ -78,28 +85,36 @@ class ModelFilter:
         """The command the strategy gave at the last :meth:`update` (used for the prediction)."""
         self._command = command
 
-    def _predict(self, t: float) -> np.ndarray:
-        x = np.array(self._x, dtype=float, copy=True)
-        if self._command is None or t <= self._t:
+    def _predict(self, t: float) -> list[float]:
+        x = self._x
+        command = self._command
+        if command is None or t <= self._t:
             return x
         steps = max(1, int(math.ceil((t - self._t) / _SUBSTEP)))
         h = (t - self._t) / steps
+        # a constant input is the same vector at every substep
+        u = None if command.time_varying else command.input(self._t).tolist()
         for j in range(steps):
-            s = self._t + (j + 0.5) * h
-            u = self._command.input(s, x)
-            x = x + h * (self.system.G(x) @ u)
+            if command.time_varying:
+                s = self._t + (j + 0.5) * h
+                u = command.input(s, np.array(x) if command.is_feedback else None).tolist()
+            x = step_ahead(self.system, self._support, x, u, h)
         return x
 
     def update(self, t: float, y: np.ndarray) -> np.ndarray:
         """The estimate at ``t`` after the measurement ``y`` (the first call starts from it)."""
-        y = np.asarray(y, dtype=float)
+        ys = np.asarray(y, dtype=float).tolist()
         if self._x is None:
-            self.reset(y, t)
-            return self._x.copy()
+            self.reset(ys, t)
+            return np.array(self._x)
         pred = self._predict(t)
-        innovation = y - pred
-        for i in np.flatnonzero(self._angles):
-            innovation[i] = wrap_angle(float(innovation[i]))
-        self._x = pred + filter_gain(t - self._t, self.tau) * innovation
+        k = filter_gain(t - self._t, self.tau)
+        estimate = []
+        for p, yi, angle in zip(pred, ys, self._angles):
+            innovation = yi - p
+            if angle:
+                innovation = wrap_angle(innovation)
+            estimate.append(p + k * innovation)
+        self._x = estimate
         self._t = float(t)
-        return self._x.copy()
+        return np.array(estimate)

@@ -21,7 +21,7 @@ from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
 
-from controllers.guiding.primitives import InputBounds, sign
+from controllers.guiding.primitives import InputBounds, sign, step_ahead
 from envs.control import Command, ControllerFailure
 from envs.drift_free import DriftFreeSystem
 
@@ -413,7 +413,7 @@ class StepStrategy:
         if not guards or not any(u):
             return 1.0
         dt = 1e-4
-        ahead = _step_ahead(self.system, self._support, x, u, dt)
+        ahead = step_ahead(self.system, self._support, x, u, dt)
         if values is None:
             values = [c(x) for c in guards]
         tau = math.inf
@@ -471,39 +471,3 @@ class StepStrategy:
             diagnostics.update(info)
         return Command(u=np.array(u), phase=phase, diagnostics=diagnostics, guards=tuple(guards),
                        until=until)
-
-
-def _step_ahead(system: DriftFreeSystem, support: tuple[tuple[int, ...], ...], x: list[float],
-                u: list[float], dt: float) -> list[float]:
-    """``x + dt * (G(x) @ u)`` with the same bits as numpy's (``support``: the inputs that
-    enter each row, ``DriftFreeSystem.G_support``).
-
-    numpy's matrix product (BLAS) may fuse a multiply and an add, which a plain sum of products
-    does not reproduce; but a row with at most one nonzero product is that product whatever
-    the order and fusion (a sum of zeros is ``-0`` iff all are). The vehicles' fields have
-    disjoint supports (unicycle, car), so every row qualifies; otherwise numpy's product is
-    used.
-    """
-    out = []
-    for xi, row, cols in zip(x, system.G_rows(x), support):
-        if len(cols) == 1:
-            j = cols[0]
-            rate = row[j] * u[j]
-            # With a zero rate the row's other (zero) products only decide the sign of a zero
-            # step, which leaves a nonzero xi unchanged.
-            if rate != 0.0 or xi != 0.0:
-                out.append(xi + dt * rate)
-                continue
-        rate = None
-        for g, v in zip(row, u):
-            term = g * v
-            if term != 0.0:
-                if rate is not None and rate != 0.0:
-                    xa = np.array(x)
-                    return (xa + dt * (system.G(xa) @ np.array(u))).tolist()
-                rate = term
-            elif rate is None or rate == 0.0:
-                # zeros only so far: their sum, -0.0 only if every one is -0.0
-                rate = term if rate is None else rate + term
-        out.append(xi + dt * float(rate))
-    return out

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from controllers.guiding.primitives import InputBounds
-from controllers.guiding.steps import _step_ahead
+from controllers.guiding.primitives import step_ahead
 from controllers.interception.tip import InputPlan
 from envs import systems
 
@@ -37,7 +37,7 @@ def test_step_ahead_has_the_bits_of_numpys_product(name):
             x[rng.integers(system.n)] = 0.0
         u = _inputs(rng, system.m, k)
         expected = x + dt * (system.G(x) @ u)
-        got = np.array(_step_ahead(system, support, x.tolist(), u.tolist(), dt))
+        got = np.array(step_ahead(system, support, x.tolist(), u.tolist(), dt))
         assert got.tobytes() == expected.tobytes()
 
 
