@@ -239,6 +239,7 @@ class DriftFreeSystem:
         # Scalar ``math`` code is ~10x faster than numpy for one small matrix (a few µs a call).
         self._G_scalar = sp.lambdify(self.symbols, self.G_sym.tolist(), modules="math")
         self._G_batch: Callable | None = None
+        self._euler: Callable | None = None
         if self.domain:
             exprs = [c.expr for c in self.domain]
             self._margins = sp.lambdify(self.symbols, exprs, modules="math")
@@ -292,6 +293,71 @@ class DriftFreeSystem:
         identically zero (as written)."""
         return tuple(tuple(j for j in range(self.m) if self.G_sym[i, j] != 0)
                      for i in range(self.n))
+
+    def euler_step(self, x: Sequence[float], u: Sequence[float], h: float) -> list[float]:
+        """``x + h * (G(x) @ u)`` as plain floats, with the bits of numpy's expression.
+
+        numpy's matrix product (BLAS) may fuse a multiply and an add, which a plain sum of
+        products does not reproduce; but a row with at most one nonzero product is that
+        product whatever the order and fusion, and a row of zero products is ``+0`` (the sum
+        starts from ``+0``). Where every row of ``G`` has one nonzero entry as written (the
+        vehicles: unicycle, car, trailer robot, fire truck) the step is one generated function
+        of ``x``, ``u``, ``h`` (each entry printed as :meth:`G` prints it), used while no
+        component of ``x`` is a zero (``-0 + h * -0`` is ``-0``, numpy's ``-0 + h * +0`` is
+        ``+0``) and ``u`` is finite; otherwise row by row, and numpy's product where a row has
+        two nonzero products.
+        """
+        if self._euler is None:
+            self._euler = self._euler_function()
+        if self._euler is not False and 0.0 not in x:
+            total = sum(u)
+            if total - total == 0.0:  # every input finite
+                return self._euler(*x, u, h)
+        out = []
+        for xi, row, cols in zip(x, self.G_rows(x), self.G_support):
+            if len(cols) == 1 and xi != 0.0:
+                # a zero rate leaves a nonzero xi unchanged whatever the sign of the zero
+                out.append(xi + h * (row[cols[0]] * u[cols[0]]))
+                continue
+            rate = 0.0
+            for g, v in zip(row, u):
+                term = g * v
+                if term != 0.0:
+                    if rate != 0.0:
+                        xa = np.array(x, dtype=float)
+                        return (xa + h * (self.G(xa) @ np.array(u, dtype=float))).tolist()
+                    rate = term
+            out.append(xi + h * rate)
+        return out
+
+    def _euler_function(self) -> Callable | bool:
+        """The generated step of :meth:`euler_step`, or ``False`` where a row of ``G`` has
+        other than one nonzero entry (or a state name is not a plain identifier)."""
+        import inspect
+
+        from sympy.printing.pycode import PythonCodePrinter
+
+        names = [s.name for s in self.symbols]
+        if any(len(cols) != 1 for cols in self.G_support) or not all(
+                n.isidentifier() and not n.startswith("_") for n in names):
+            return False
+        # the printer and the namespace lambdify uses for G's "math" code; the entries must
+        # print as they do in G's generated source
+        printer = PythonCodePrinter({"fully_qualified_modules": False, "inline": True,
+                                     "allow_unknown_functions": True, "user_functions": {}})
+        matrix = "[" + ", ".join("[" + ", ".join(printer.doprint(e) for e in row) + "]"
+                                 for row in self.G_sym.tolist()) + "]"
+        try:
+            if f"return {matrix}\n" not in inspect.getsource(self._G_scalar):
+                return False
+        except (OSError, TypeError):
+            return False
+        rows = [f"{name} + _h*(({printer.doprint(self.G_sym[i, cols[0]])})*_u[{cols[0]}])"
+                for i, (name, cols) in enumerate(zip(names, self.G_support))]
+        source = f"def _euler({', '.join(names)}, _u, _h):\n    return [{', '.join(rows)}]\n"
+        namespace = dict(self._G_scalar.__globals__)
+        exec(compile(source, f"<{self.name} euler step>", "exec"), namespace)
+        return namespace["_euler"]
 
     def G_batch(self, X: np.ndarray) -> np.ndarray:
         """``G`` at many states: ``X`` of shape (N, n) gives an array (N, n, m).

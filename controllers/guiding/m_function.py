@@ -64,7 +64,7 @@ VARIANTS = ("dead-beat", "literal")
 @dataclass
 class _Cycle:
     pair: int
-    p: np.ndarray
+    p: list[float]
     Vp: float
     lam_k_p: float
     stage: str  # "2b", "2c", "2d"
@@ -130,6 +130,7 @@ class MFunctionStrategy:
             raise ValueError(f"progress_margin must be >= 0 and finite, got {progress_margin!r}")
         self._filter = None if not filter_tau else ModelFilter(system, float(filter_tau))
         self._c = compile_numerics(system, data, self.bounds, float(progress_margin))
+        self._names = tuple(f.name for f in data.functions)
         self.reset(np.zeros(system.n))
 
     # -- bookkeeping -----------------------------------------------------------------------
@@ -140,35 +141,43 @@ class MFunctionStrategy:
         self._rho: dict[int, float] = {}  # measured dmu/dlambda_k of each virtual pair's 2d
         self._owner: dict[int, tuple] = {}  # what each virtual motion is currently doing
         self._latch: dict[int, float] | None = None  # simultaneous e1: sign of each input
+        self._memo: tuple[list[float] | None, dict[str, float]] = (None, {})
         for m in self._c.motions.values():
             m.reset()
         if self._filter is not None:
             self._filter.reset(x0, t0)
 
-    def values(self, x: np.ndarray) -> dict[str, float]:
+    def values(self, x: np.ndarray | Sequence[float]) -> dict[str, float]:
         """The guiding-function values ``V``, ``V1``… at ``x`` (diagnostics)."""
-        vals = {f.name: fn(x) for f, fn in zip(self.data.functions, self._c.V)}
-        vals["V"] = float(sum(vals.values()))
-        return vals
+        return dict(self._values(x.tolist() if isinstance(x, np.ndarray) else list(x)))
 
-    def _diag(self, x: np.ndarray) -> dict[str, float]:
-        d = self.values(x)
+    def _values(self, x: list[float]) -> dict[str, float]:
+        """:meth:`values` at the state of this call (``x`` is one list per call: the values
+        are computed once for it)."""
+        if self._memo[0] is not x:
+            vals = dict(zip(self._names, self._c.V_all(x)))
+            vals["V"] = float(sum(vals.values()))
+            self._memo = (x, vals)
+        return self._memo[1]
+
+    def _diag(self, x: list[float]) -> dict[str, float]:
+        d = dict(self._values(x))
         d["cycle"] = float(self.cycles)
         return d
 
     # -- primitive commands ----------------------------------------------------------------
     def _unit(self, direction: int, s: float, guards: list, phase: str,
-              x: np.ndarray) -> Command:
+              x: list[float]) -> Command:
         d = self.data.directions[direction]
         u = np.zeros(self.system.m)
         u[d.input] = s
         if self.speed_scaling:
-            u *= min(1.0, self.values(x)["V"])
+            u *= min(1.0, self._values(x)["V"])
         if self.bounds is not None:
             u, _ = self.bounds.scale(u)
         return Command(u=u, phase=phase, diagnostics=self._diag(x), guards=tuple(guards))
 
-    def _virtual_step(self, t: float, x: np.ndarray, direction: int,
+    def _virtual_step(self, t: float, x: list[float], direction: int,
                       quantity: Callable[[np.ndarray], float], target: float,
                       phase: str) -> Command | None:
         """One call of the virtual-motion protocol for a virtual direction at a period boundary
@@ -196,20 +205,21 @@ class MFunctionStrategy:
             # a new motion: no halvings or period book-keeping carried over from another one
             motion.reset()
             self._owner[direction] = purpose
-        cmd = motion.step(t, x, quantity, target, self.tol, phase, self._diag(x))
+        cmd = motion.step(t, np.array(x), quantity, target, self.tol, phase, self._diag(x))
         self._active = None if cmd is None else (direction, phase)
         return cmd
 
     # -- the state machine -----------------------------------------------------------------
     def __call__(self, t: float, x: np.ndarray) -> Command:
-        x = np.asarray(x, dtype=float)
+        # The strategy reads the state as plain floats (one list per call): the compiled
+        # functions are scalar ``math`` code, on which numpy's scalars are slower.
         if self._filter is None:
-            return self._command(t, x)
-        cmd = self._command(t, self._filter.update(t, x))
+            return self._command(t, np.asarray(x, dtype=float).tolist())
+        cmd = self._command(t, self._filter.estimate(t, x))
         self._filter.commanded(cmd)
         return cmd
 
-    def _command(self, t: float, x: np.ndarray) -> Command:
+    def _command(self, t: float, x: list[float]) -> Command:
         if self._active is not None:  # a virtual period is never cut (whole periods only)
             direction, phase = self._active
             running = self._c.motions[direction].current(t, phase, self._diag(x))
@@ -222,7 +232,7 @@ class MFunctionStrategy:
         raise ControllerFailure(f"{self.system.name}: no command after 64 stage transitions "
                                 f"at t = {t:.6g}")
 
-    def _simultaneous(self, x: np.ndarray) -> Command | None:
+    def _simultaneous(self, x: list[float]) -> Command | None:
         """e1 with all real directions at once (thesis §3.7.3 Step 1, latched as in Chapter 2):
         ``u_i = -sign(L_{d_i} V_i)`` fixed at the start, each set to zero for good the first
         time its Lie derivative reaches zero; ``None`` once all are latched."""
@@ -245,13 +255,13 @@ class MFunctionStrategy:
         for i, s in self._latch.items():
             u[self.data.directions[self.data.functions[i].direction].input] = s
         if self.speed_scaling:
-            u *= min(1.0, self.values(x)["V"])
+            u *= min(1.0, self._values(x)["V"])
         if self.bounds is not None:
             u, _ = self.bounds.scale(u)
         return Command(u=u, phase="1", diagnostics=self._diag(x),
                        guards=tuple(self._c.LV[i] for i in self._latch))
 
-    def _e1(self, t: float, x: np.ndarray) -> Command | None:
+    def _e1(self, t: float, x: list[float]) -> Command | None:
         """e1: one function at a time until every ``L_{d_i} V_i`` vanishes (to within
         ``max(tol, step1_relative_tol * V)``); then Step 2."""
         if self.data.step1 == "simultaneous":
@@ -260,7 +270,7 @@ class MFunctionStrategy:
                 return cmd
         done = self.tol
         if self.data.step1_relative_tol > 0.0:
-            done = max(done, self.data.step1_relative_tol * self.values(x)["V"])
+            done = max(done, self.data.step1_relative_tol * self._values(x)["V"])
         for i in self.data.order:
             f = self.data.functions[i]
             c = self._c.LV[i](x)
@@ -276,8 +286,8 @@ class MFunctionStrategy:
                         return cmd
         return self._start_cycle(t, x)
 
-    def _start_cycle(self, t: float, x: np.ndarray) -> Command | None:
-        V = self.values(x)["V"]
+    def _start_cycle(self, t: float, x: list[float]) -> Command | None:
+        V = self._values(x)["V"]
         if V <= self.eps:
             return Command(u=np.zeros(self.system.m), phase="done", diagnostics=self._diag(x))
         choice = self._choose_pair(x)
@@ -290,13 +300,13 @@ class MFunctionStrategy:
         self.cycles += 1
         k = self.data.pairs[choice].moved
         lam_k = self._c.lam[k][0](x)
-        self._cycle = _Cycle(choice, x.copy(), V, lam_k, "2b")
+        self._cycle = _Cycle(choice, list(x), V, lam_k, "2b")
         sgn = self._c.pair_sign[choice]
         if sgn is not None:
             self._cycle.direction_sign = sign(sgn(x)) or 1.0
         return None
 
-    def _choose_pair(self, x: np.ndarray) -> int | None:
+    def _choose_pair(self, x: list[float]) -> int | None:
         best, best_score = None, 0.0
         for n, p in enumerate(self.data.pairs):
             if abs(self._c.pair_mu[n](x)) <= self.tol:
@@ -310,7 +320,7 @@ class MFunctionStrategy:
                 best, best_score = n, score
         return best
 
-    def _cycle_command(self, t: float, x: np.ndarray) -> Command | None:
+    def _cycle_command(self, t: float, x: list[float]) -> Command | None:
         cy = self._cycle
         pair = self.data.pairs[cy.pair]
         fk, fj = self.data.functions[pair.moved], self.data.functions[pair.target]

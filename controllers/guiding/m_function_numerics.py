@@ -39,9 +39,17 @@ def _direction_field(system: DriftFreeSystem, d: Direction) -> sp.Matrix:
     return sp.Matrix(iterated_bracket(system.fields, d.name, system.symbols))
 
 
+def _fns(exprs: Sequence[sp.Expr],
+         symbols: Sequence[sp.Symbol]) -> Callable[[Sequence[float]], list[float]]:
+    """All of ``exprs`` in one call: the code of each is the one :func:`_fn` prints for it."""
+    f = sp.lambdify(symbols, list(exprs), modules="math")
+    return lambda x: [float(v) for v in f(*x)]
+
+
 @dataclass
 class Compiled:
     V: list[Callable]
+    V_all: Callable  # [V_1(x), ..., V_m(x)] in one call
     lam: list[list[Callable]]
     LV: list[Callable]  # L_{d_i} V_i
     pair_test: list[Callable]
@@ -60,6 +68,7 @@ def _compile_functions(system: DriftFreeSystem, data: MFunctionData) -> tuple:
     V_exprs = [sum((c**2 for c in f.components), sp.Integer(0)) / 2 for f in data.functions]
     comp = Compiled(
         V=[_fn(e, X) for e in V_exprs],
+        V_all=_fns(V_exprs, X),
         lam=[[_fn(c, X) for c in f.components] for f in data.functions],
         LV=[_fn(_grad_dot(e, fields[f.direction], X), X)
             for e, f in zip(V_exprs, data.functions)],
@@ -79,7 +88,7 @@ def _compile_functions(system: DriftFreeSystem, data: MFunctionData) -> tuple:
         comp.pair_mu.append(_fn(p.mu, X))
         comp.pair_Lmu.append(_fn(_grad_dot(p.mu, dj, X), X))
         comp.pair_sign.append(None if p.excursion_sign is None else _fn(p.excursion_sign, X))
-    return (comp.V, comp.lam, comp.LV, comp.pair_test, comp.pair_score, comp.pair_mu,
+    return (comp.V, comp.V_all, comp.lam, comp.LV, comp.pair_test, comp.pair_score, comp.pair_mu,
             comp.pair_Lmu, comp.pair_sign)
 
 

@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
-from controllers.guiding.primitives import step_ahead
+from controllers.guiding.motions import SinusoidLaw
 from envs.angles import wrap_angle
 from envs.control import Command
 from envs.drift_free import DriftFreeSystem
@@ -55,7 +56,7 @@ class ModelFilter:
     """The filter of the module docstring for one system.
 
     The estimate is kept as plain floats: the prediction's Euler steps are
-    :func:`~controllers.guiding.primitives.step_ahead` (numpy's bits of ``x + h G(x) u``) and
+    :meth:`~envs.drift_free.DriftFreeSystem.euler_step` (numpy's bits of ``x + h G(x) u``) and
     the relaxation is the same elementwise products and sums as numpy's, so the estimate is
     the one of the array arithmetic at a fraction of its cost per tick.
 
@@ -73,7 +74,7 @@ class ModelFilter:
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
         self._angles = tuple(bool(a) for a in self.system.angle_mask)
-        self._support = self.system.G_support
+        self._gain = (math.nan, math.nan)  # (interval, filter_gain of it), the last one used
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         """Start from the measurement ``x0`` at ``t0``, no command in force."""
@@ -86,29 +87,43 @@ class ModelFilter:
         self._command = command
 
     def _predict(self, t: float) -> list[float]:
-        x = self._x
-        command = self._command
-        if command is None or t <= self._t:
+        x, t0, command = self._x, self._t, self._command
+        if command is None or t <= t0:
             return x
-        steps = max(1, int(math.ceil((t - self._t) / _SUBSTEP)))
-        h = (t - self._t) / steps
-        # a constant input is the same vector at every substep
-        u = None if command.time_varying else command.input(self._t).tolist()
+        steps = max(1, int(math.ceil((t - t0) / _SUBSTEP)))
+        h = (t - t0) / steps
+        # a constant input is the same vector at every substep; a sinusoid's period gives its
+        # input as floats
+        constant = None if command.time_varying else command.input(t0).tolist()
+        sinusoid = command.u.values if isinstance(command.u, SinusoidLaw) else None
+        step = self.system.euler_step
         for j in range(steps):
-            if command.time_varying:
-                s = self._t + (j + 0.5) * h
-                u = command.input(s, np.array(x) if command.is_feedback else None).tolist()
-            x = step_ahead(self.system, self._support, x, u, h)
+            if constant is not None:
+                u = constant
+            else:
+                s = t0 + (j + 0.5) * h
+                if sinusoid is not None:
+                    u = sinusoid(s)
+                else:
+                    u = command.input(s, np.array(x) if command.is_feedback else None).tolist()
+            x = step(x, u, h)
         return x
 
     def update(self, t: float, y: np.ndarray) -> np.ndarray:
         """The estimate at ``t`` after the measurement ``y`` (the first call starts from it)."""
+        return np.array(self.estimate(t, y))
+
+    def estimate(self, t: float, y: np.ndarray | Sequence[float]) -> list[float]:
+        """:meth:`update` as a new list of plain floats."""
         ys = np.asarray(y, dtype=float).tolist()
         if self._x is None:
             self.reset(ys, t)
-            return np.array(self._x)
+            return list(self._x)
         pred = self._predict(t)
-        k = filter_gain(t - self._t, self.tau)
+        dt = t - self._t
+        if dt != self._gain[0]:  # the sampling interval is mostly one and the same
+            self._gain = (dt, filter_gain(dt, self.tau))
+        k = self._gain[1]
         estimate = []
         for p, yi, angle in zip(pred, ys, self._angles):
             innovation = yi - p
@@ -117,4 +132,4 @@ class ModelFilter:
             estimate.append(p + k * innovation)
         self._x = estimate
         self._t = float(t)
-        return np.array(estimate)
+        return list(estimate)

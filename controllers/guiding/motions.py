@@ -121,19 +121,9 @@ class Sinusoid:
     def duration(self) -> float:
         return self.T
 
-    def law(self, t0: float) -> Callable[[float], np.ndarray]:
+    def law(self, t0: float) -> "SinusoidLaw":
         """The input ``u(t)`` of the period that starts at absolute time ``t0``."""
-        w = 2.0 * math.pi / self.T
-        m, ia, ib, a, b, k = self.m, self.a_input, self.b_input, self.a, self.b, self.k
-
-        def u(t: float) -> np.ndarray:
-            out = np.zeros(m)
-            s = t - t0
-            out[ia] = a * math.sin(w * s)
-            out[ib] = b * math.cos(k * w * s)
-            return out
-
-        return u
+        return SinusoidLaw(self, t0)
 
     def scaled(self, factor: float) -> "Sinusoid":
         """Both amplitudes times ``factor``: the coefficient scales by ``factor^(k+1)``."""
@@ -163,6 +153,30 @@ class Sinusoid:
         """The command of this period (started at ``t0``) valid at time ``t``; ends at t0+T."""
         return Command(u=self.law(t0), phase=phase, diagnostics=dict(diagnostics or {}),
                        until=t0 + self.T)
+
+
+class SinusoidLaw:
+    """``u(t)`` of one period of a :class:`Sinusoid` started at ``t0``: an array by calling
+    it, the same numbers as plain floats by :meth:`values` (for per-tick arithmetic)."""
+
+    __slots__ = ("_t0", "_w", "_kw", "_zeros", "_ia", "_ib", "_a", "_b")
+
+    def __init__(self, motion: Sinusoid, t0: float) -> None:
+        w = 2.0 * math.pi / motion.T
+        self._t0, self._w, self._kw = t0, w, motion.k * w
+        self._zeros = [0.0] * motion.m
+        self._ia, self._ib, self._a, self._b = motion.a_input, motion.b_input, motion.a, motion.b
+
+    def values(self, t: float) -> list[float]:
+        """``u(t)`` as a list of floats."""
+        s = t - self._t0
+        out = self._zeros.copy()
+        out[self._ia] = self._a * math.sin(self._w * s)
+        out[self._ib] = self._b * math.cos(self._kw * s)
+        return out
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array(self.values(t))
 
 
 @dataclass(frozen=True)

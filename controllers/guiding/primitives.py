@@ -14,8 +14,6 @@ from typing import Sequence
 
 import numpy as np
 
-from envs.drift_free import DriftFreeSystem
-
 
 def sign(z: float) -> float:
     """``sign(z)``: +1, -1, and ``sign(0) = 0``."""
@@ -95,39 +93,3 @@ class InputBounds:
     def scale(self, u: np.ndarray) -> tuple[np.ndarray, float]:
         s = self.factor(u)
         return np.asarray(u, dtype=float) * s, s
-
-
-def step_ahead(system: DriftFreeSystem, support: tuple[tuple[int, ...], ...], x: list[float],
-               u: list[float], dt: float) -> list[float]:
-    """``x + dt * (G(x) @ u)`` with the same bits as numpy's (``support``: the inputs that
-    enter each row, ``DriftFreeSystem.G_support``).
-
-    numpy's matrix product (BLAS) may fuse a multiply and an add, which a plain sum of products
-    does not reproduce; but a row with at most one nonzero product is that product whatever
-    the order and fusion (a sum of zeros is ``-0`` iff all are). The vehicles' fields have
-    disjoint supports (unicycle, car, trailer robot, fire truck), so every row qualifies;
-    otherwise numpy's product is used.
-    """
-    out = []
-    for xi, row, cols in zip(x, system.G_rows(x), support):
-        if len(cols) == 1:
-            j = cols[0]
-            rate = row[j] * u[j]
-            # With a zero rate the row's other (zero) products only decide the sign of a zero
-            # step, which leaves a nonzero xi unchanged.
-            if rate != 0.0 or xi != 0.0:
-                out.append(xi + dt * rate)
-                continue
-        rate = None
-        for g, v in zip(row, u):
-            term = g * v
-            if term != 0.0:
-                if rate is not None and rate != 0.0:
-                    xa = np.array(x)
-                    return (xa + dt * (system.G(xa) @ np.array(u))).tolist()
-                rate = term
-            elif rate is None or rate == 0.0:
-                # zeros only so far: their sum, -0.0 only if every one is -0.0
-                rate = term if rate is None else rate + term
-        out.append(xi + dt * float(rate))
-    return out

@@ -21,7 +21,7 @@ from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
 
-from controllers.guiding.primitives import InputBounds, sign, step_ahead
+from controllers.guiding.primitives import InputBounds, sign
 from envs.control import Command, ControllerFailure
 from envs.drift_free import DriftFreeSystem
 
@@ -286,7 +286,6 @@ class StepStrategy:
         self.system = system
         self.practical = practical
         self.bounds = InputBounds.of(practical.input_bounds, system.m)
-        self._support = system.G_support
         self._program_gen: Program | None = None
         self._step: GuardedStep | None = None
         self.cycle = 0
@@ -413,7 +412,7 @@ class StepStrategy:
         if not guards or not any(u):
             return 1.0
         dt = 1e-4
-        ahead = step_ahead(self.system, self._support, x, u, dt)
+        ahead = self.system.euler_step(x, u, dt)
         if values is None:
             values = [c(x) for c in guards]
         tau = math.inf

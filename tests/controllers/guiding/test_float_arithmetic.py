@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from controllers.guiding.primitives import InputBounds
-from controllers.guiding.primitives import step_ahead
 from controllers.interception.tip import InputPlan
 from envs import systems
 
@@ -25,20 +24,30 @@ def _inputs(rng, m, k):
     return u
 
 
-@pytest.mark.parametrize("name", ["unicycle", "fwd_car", "trailer_robot", "fire_truck"])
-def test_step_ahead_has_the_bits_of_numpys_product(name):
+@pytest.mark.parametrize("name", systems.names())
+def test_euler_step_has_the_bits_of_numpys_product(name):
+    """Every system (the vehicles through their generated step, the others row by row or
+    through numpy's product), at the approach factor's and the filter's step lengths."""
     system = systems.get(name)
-    support = system.G_support
     rng = np.random.default_rng(2000)
-    dt = 1e-4
     for k in range(300):
         x = rng.normal(size=system.n) * 0.5
         if k % 4 == 0:
             x[rng.integers(system.n)] = 0.0
+        if k % 7 == 0:
+            x[rng.integers(system.n)] = -0.0
         u = _inputs(rng, system.m, k)
-        expected = x + dt * (system.G(x) @ u)
-        got = np.array(step_ahead(system, support, x.tolist(), u.tolist(), dt))
-        assert got.tobytes() == expected.tobytes()
+        for dt in (1e-4, 0.005):
+            expected = x + dt * (system.G(x) @ u)
+            got = np.array(system.euler_step(x.tolist(), u.tolist(), dt))
+            assert got.tobytes() == expected.tobytes()
+
+
+def test_the_vehicles_have_a_generated_euler_step():
+    """The sampled loop's vehicles take the one-call step (one nonzero entry per row of G)."""
+    for name in ("unicycle", "fwd_car", "trailer_robot", "fire_truck"):
+        assert callable(systems.get(name)._euler_function())
+    assert systems.get("brockett")._euler_function() is False  # x3' = x2 u1 - x1 u2
 
 
 def test_input_bounds_factor_matches_numpy_and_keeps_nan():
