@@ -161,7 +161,8 @@ class MFunctionStrategy:
         return self._memo[1]
 
     def _diag(self, x: list[float]) -> dict[str, float]:
-        d = dict(self._values(x))
+        memo = self._memo
+        d = dict(memo[1] if memo[0] is x else self._values(x))
         d["cycle"] = float(self.cycles)
         return d
 

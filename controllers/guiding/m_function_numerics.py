@@ -43,7 +43,7 @@ def _fns(exprs: Sequence[sp.Expr],
          symbols: Sequence[sp.Symbol]) -> Callable[[Sequence[float]], list[float]]:
     """All of ``exprs`` in one call: the code of each is the one :func:`_fn` prints for it."""
     f = sp.lambdify(symbols, list(exprs), modules="math")
-    return lambda x: [float(v) for v in f(*x)]
+    return lambda x: list(map(float, f(*x)))
 
 
 @dataclass

@@ -73,8 +73,10 @@ class ModelFilter:
 
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
-        self._angles = tuple(bool(a) for a in self.system.angle_mask)
-        self._gain = (math.nan, math.nan)  # (interval, filter_gain of it), the last one used
+        self._angles = tuple(i for i, a in enumerate(self.system.angle_mask) if a)
+        # per sampling interval: (Euler substeps, their length, filter gain); a sampled loop
+        # has a handful of intervals (its tick, up to the rounding of the clock)
+        self._intervals: dict[float, tuple[int, float, float]] = {}
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         """Start from the measurement ``x0`` at ``t0``, no command in force."""
@@ -86,26 +88,34 @@ class ModelFilter:
         """The command the strategy gave at the last :meth:`update` (used for the prediction)."""
         self._command = command
 
-    def _predict(self, t: float) -> list[float]:
-        x, t0, command = self._x, self._t, self._command
-        if command is None or t <= t0:
-            return x
-        steps = max(1, int(math.ceil((t - t0) / _SUBSTEP)))
-        h = (t - t0) / steps
-        # a constant input is the same vector at every substep; a sinusoid's period gives its
-        # input as floats
-        constant = None if command.time_varying else command.input(t0).tolist()
-        sinusoid = command.u.values if isinstance(command.u, SinusoidLaw) else None
+    def _interval(self, dt: float) -> tuple[int, float, float]:
+        got = self._intervals.get(dt)
+        if got is None:
+            if len(self._intervals) >= 64:
+                self._intervals.clear()
+            steps = max(1, int(math.ceil(dt / _SUBSTEP)))
+            got = self._intervals[dt] = (steps, dt / steps, filter_gain(dt, self.tau))
+        return got
+
+    def _predict(self, x: list[float], t0: float, steps: int, h: float) -> list[float]:
+        """``x`` moved by ``steps`` Euler steps of length ``h`` from ``t0`` along the
+        command in force, its input taken at each step's midpoint."""
+        command = self._command
+        law = command.u
         step = self.system.euler_step
+        if command.feedback is None and not callable(law):
+            u = np.asarray(law, dtype=float).tolist()  # the same vector at every step
+            for _ in range(steps):
+                x = step(x, u, h)
+            return x
+        # a sinusoid's period gives its input as floats
+        values = law.values if type(law) is SinusoidLaw else None
         for j in range(steps):
-            if constant is not None:
-                u = constant
+            s = t0 + (j + 0.5) * h
+            if values is not None:
+                u = values(s)
             else:
-                s = t0 + (j + 0.5) * h
-                if sinusoid is not None:
-                    u = sinusoid(s)
-                else:
-                    u = command.input(s, np.array(x) if command.is_feedback else None).tolist()
+                u = command.input(s, np.array(x) if command.is_feedback else None).tolist()
             x = step(x, u, h)
         return x
 
@@ -116,20 +126,17 @@ class ModelFilter:
     def estimate(self, t: float, y: np.ndarray | Sequence[float]) -> list[float]:
         """:meth:`update` as a new list of plain floats."""
         ys = np.asarray(y, dtype=float).tolist()
-        if self._x is None:
+        x, t0 = self._x, self._t
+        if x is None:
             self.reset(ys, t)
             return list(self._x)
-        pred = self._predict(t)
-        dt = t - self._t
-        if dt != self._gain[0]:  # the sampling interval is mostly one and the same
-            self._gain = (dt, filter_gain(dt, self.tau))
-        k = self._gain[1]
-        estimate = []
-        for p, yi, angle in zip(pred, ys, self._angles):
-            innovation = yi - p
-            if angle:
-                innovation = wrap_angle(innovation)
-            estimate.append(p + k * innovation)
+        steps, h, k = self._interval(t - t0)
+        if self._command is not None and t > t0:
+            x = self._predict(x, t0, steps, h)
+        innovation = [yi - p for p, yi in zip(x, ys)]
+        for i in self._angles:
+            innovation[i] = wrap_angle(innovation[i])
+        estimate = [p + k * d for p, d in zip(x, innovation)]
         self._x = estimate
         self._t = float(t)
         return list(estimate)

@@ -268,6 +268,21 @@ class MotionPeriod:
     t0: float
     error_before: float
     predicted_change: float
+    end: float = field(init=False)
+    _law: SinusoidLaw | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.end = self.t0 + self.motion.duration
+
+    def command(self, t: float, phase: str = "",
+                diagnostics: dict[str, float] | None = None) -> Command:
+        """The motion's command at ``t`` (a sinusoid's law built once per period)."""
+        if not isinstance(self.motion, Sinusoid):
+            return self.motion.command(self.t0, t, phase, diagnostics)
+        if self._law is None:
+            self._law = self.motion.law(self.t0)
+        return Command(u=self._law, phase=phase, diagnostics=dict(diagnostics or {}),
+                       until=self.end)
 
 
 @dataclass
@@ -342,8 +357,8 @@ class BracketMotion:
         """The command of the period in force at ``t``, or ``None`` if no period is running
         (none started, or the last one has ended: time to call :meth:`step`)."""
         p = self._period
-        if p is not None and t < p.t0 + p.motion.duration:
-            return p.motion.command(p.t0, t, phase, diagnostics)
+        if p is not None and t < p.end:
+            return p.command(t, phase, diagnostics)
         return None
 
     def rate(self, quantity: Callable[[np.ndarray], float], x: np.ndarray) -> float:
@@ -406,4 +421,4 @@ class BracketMotion:
         motion, predicted = self.plan(x, error, r)
         self._period = MotionPeriod(motion, float(t), error, predicted)
         self._periods += 1
-        return motion.command(float(t), float(t), phase, diagnostics)
+        return self._period.command(float(t), phase, diagnostics)

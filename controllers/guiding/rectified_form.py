@@ -98,14 +98,20 @@ class RectifiedFormStrategy(StepStrategy):
         self.alpha = float(alpha)
         self.form = RectifiedForm.of(system)
         self.n = system.n
+        self._names = tuple(f"V{i + 1}" for i in range(self.n - 2))
+        self._last_name = f"V{self.n - 1}"
 
     # -- the functions of §2.2 -----------------------------------------------------------
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
         n = self.n
-        out = {f"V{i + 1}": 0.5 * float(x[i]) ** 2 for i in range(n - 2)}
-        out[f"V{n - 1}"] = 0.5 * float(x[n - 2] ** 2 + x[n - 1] ** 2)
-        out["V"] = 0.5 * float(np.dot(x, x))
+        out = {name: 0.5 * float(x[i]) ** 2 for i, name in enumerate(self._names)}
+        out[self._last_name] = 0.5 * float(x[n - 2] ** 2 + x[n - 1] ** 2)
+        out["V"] = self.V(x)
         return out
+
+    def V(self, x: np.ndarray) -> float:
+        """``V = |x|^2 / 2`` (2.8) alone (the value of :meth:`guiding_values`' ``V``)."""
+        return 0.5 * float(np.dot(x, x))
 
     def drive_rate(self, x: np.ndarray) -> float:
         """``L_{g_{n-1}} V = x^T g_{n-1}(x)``."""
