@@ -73,6 +73,7 @@ class _Cycle:
     mu_target: float = 0.0
     direction_sign: float = 1.0
     start_2d: tuple[float, float] | None = None
+    guards_2b: dict[str, Callable] | None = None  # built once: they depend on p alone
 
 
 class MFunctionStrategy:
@@ -131,6 +132,7 @@ class MFunctionStrategy:
         self._filter = None if not filter_tau else ModelFilter(system, float(filter_tau))
         self._c = compile_numerics(system, data, self.bounds, float(progress_margin))
         self._names = tuple(f.name for f in data.functions)
+        self._units: dict[tuple[int, float], np.ndarray] = {}
         self.reset(np.zeros(system.n))
 
     # -- bookkeeping -----------------------------------------------------------------------
@@ -169,13 +171,22 @@ class MFunctionStrategy:
     # -- primitive commands ----------------------------------------------------------------
     def _unit(self, direction: int, s: float, guards: list, phase: str,
               x: list[float]) -> Command:
-        d = self.data.directions[direction]
-        u = np.zeros(self.system.m)
-        u[d.input] = s
-        if self.speed_scaling:
-            u *= min(1.0, self._values(x)["V"])
-        if self.bounds is not None:
-            u, _ = self.bounds.scale(u)
+        # a unit input (s = +-1; not a signed zero, which a key would not tell from +0) is
+        # the same bounded vector at every call
+        keep = not self.speed_scaling and (s == 1.0 or s == -1.0)
+        bounded = self._units.get((direction, s)) if keep else None
+        if bounded is None:
+            d = self.data.directions[direction]
+            u = np.zeros(self.system.m)
+            u[d.input] = s
+            if self.speed_scaling:
+                u *= min(1.0, self._values(x)["V"])
+            if self.bounds is not None:
+                u, _ = self.bounds.scale(u)
+            if keep:
+                self._units[(direction, s)] = u.copy()
+        else:
+            u = bounded.copy()
         return Command(u=u, phase=phase, diagnostics=self._diag(x), guards=tuple(guards))
 
     def _virtual_step(self, t: float, x: list[float], direction: int,
@@ -377,19 +388,22 @@ class MFunctionStrategy:
                 cy.virtual_target = cy.lam_k_p + cy.direction_sign * self._excursion(cy, fk)
             return self._virtual_step(t, x, fk.direction, self._c.lam[k][0],
                                       cy.virtual_target, "2b")
-        n = cy.pair
-        alpha_Vp = self.alpha * cy.Vp
-        lam_k, lam_k_p = self._c.lam[k][0], cy.lam_k_p
-        Vk = self._c.V[k]
-        # V_k = alpha V(p) written in the units of x (a square root), so that the guard is
-        # not below the simulator's surface tolerance near the set point
-        root = math.sqrt(2.0 * alpha_Vp)
-        guards: dict[str, Callable] = {"alpha": lambda z: math.sqrt(2.0 * Vk(z)) - root}
-        if d.limit is not None:
-            lim = d.limit
-            guards["limit"] = lambda z: abs(lam_k(z) - lam_k_p) - lim
-        if self.bracket_exit and pair.use_test:
-            guards["test"] = self._c.pair_test[n]
+        guards = cy.guards_2b
+        if guards is None:
+            n = cy.pair
+            alpha_Vp = self.alpha * cy.Vp
+            lam_k, lam_k_p = self._c.lam[k][0], cy.lam_k_p
+            Vk = self._c.V[k]
+            # V_k = alpha V(p) written in the units of x (a square root), so that the guard
+            # is not below the simulator's surface tolerance near the set point
+            root = math.sqrt(2.0 * alpha_Vp)
+            guards = {"alpha": lambda z: math.sqrt(2.0 * Vk(z)) - root}
+            if d.limit is not None:
+                lim = d.limit
+                guards["limit"] = lambda z: abs(lam_k(z) - lam_k_p) - lim
+            if self.bracket_exit and pair.use_test:
+                guards["test"] = self._c.pair_test[n]
+            cy.guards_2b = guards
         if not cy.guard_signs:
             cy.guard_signs = {name: sign(g(x)) for name, g in guards.items()}
         for name, g in guards.items():

@@ -89,12 +89,11 @@ class ModelFilter:
         self._command = command
 
     def _interval(self, dt: float) -> tuple[int, float, float]:
-        got = self._intervals.get(dt)
-        if got is None:
-            if len(self._intervals) >= 64:
-                self._intervals.clear()
-            steps = max(1, int(math.ceil(dt / _SUBSTEP)))
-            got = self._intervals[dt] = (steps, dt / steps, filter_gain(dt, self.tau))
+        """Euler substeps, their length and the filter gain of the interval ``dt``, kept."""
+        if len(self._intervals) >= 64:
+            self._intervals.clear()
+        steps = max(1, int(math.ceil(dt / _SUBSTEP)))
+        got = self._intervals[dt] = (steps, dt / steps, filter_gain(dt, self.tau))
         return got
 
     def _predict(self, x: list[float], t0: float, steps: int, h: float) -> list[float]:
@@ -130,7 +129,9 @@ class ModelFilter:
         if x is None:
             self.reset(ys, t)
             return list(self._x)
-        steps, h, k = self._interval(t - t0)
+        dt = t - t0
+        interval = self._intervals.get(dt)
+        steps, h, k = self._interval(dt) if interval is None else interval
         if self._command is not None and t > t0:
             x = self._predict(x, t0, steps, h)
         innovation = [yi - p for p, yi in zip(x, ys)]
