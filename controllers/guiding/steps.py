@@ -177,6 +177,7 @@ class GuardedStep:
     _latch_values: list[float] = field(default_factory=list, repr=False)
     _scaled_input: tuple | None = field(default=None, repr=False)
     _active: tuple | None = field(default=None, repr=False)
+    _x_start_values: tuple | None = field(default=None, repr=False)
 
     def start(self, x: np.ndarray) -> None:
         """Record the entry state and the entry signs of every guard."""
@@ -218,7 +219,11 @@ class GuardedStep:
         if not self.frozen or self.x_start is None:
             return False
         # max |drift| > tol, and False when a drift is NaN (as numpy's max propagates it).
-        x_start = self.x_start.tolist()
+        # x_start as floats, once per reference state (the strategy may move the reference)
+        cached = self._x_start_values
+        if cached is None or cached[0] is not self.x_start:
+            cached = self._x_start_values = (self.x_start, self.x_start.tolist())
+        x_start = cached[1]
         out = False
         for i in self.frozen:
             d = abs(x[i] - x_start[i])
