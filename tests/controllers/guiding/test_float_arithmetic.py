@@ -76,3 +76,38 @@ def test_one_harmonic_plan_matches_the_general_expression():
         ph = (2.0 * math.pi / plan.T) * tau * n
         expected = plan.dc + plan.sin_amp @ np.sin(ph) + plan.cos_amp @ np.cos(ph)
         assert plan(tau).tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("name", ["trailer_robot", "fire_truck", "underwater_m2"])
+def test_all_guiding_values_in_one_call_match_each_alone(name):
+    """The combined strategies' ``V_all`` gives every ``V_i`` with the bits of its own
+    compiled function (floats, as the single functions return)."""
+    from controllers.guiding.combined import _DATA
+    from controllers.guiding.m_function_numerics import compile_numerics
+
+    system = systems.get(name)
+    comp = compile_numerics(system, _DATA[name](system), None)
+    rng = np.random.default_rng(2004)
+    for k in range(200):
+        x = (rng.normal(size=system.n) * 0.4).tolist()
+        if k % 5 == 0:
+            x[k % system.n] = -0.0
+        values = comp.V_all(x)
+        assert all(type(v) is float for v in values)
+        expected = [V(np.array(x)) for V in comp.V]
+        assert np.array(values).tobytes() == np.array(expected).tobytes()
+
+
+def test_a_sinusoid_period_gives_its_input_as_floats():
+    """``SinusoidLaw.values`` is ``u(t)`` of thesis (3.104) as floats, the array ``u(t)``
+    holds the same numbers."""
+    from controllers.guiding.motions import Sinusoid
+
+    motion = Sinusoid(m=3, a_input=2, b_input=0, k=2, a=0.6, b=-1.5, T=0.8)
+    law = motion.law(1.25)
+    w = 2.0 * math.pi / 0.8
+    for t in np.linspace(1.25, 2.05, 17).tolist():
+        s = t - 1.25
+        values = law.values(t)
+        assert values == [-1.5 * math.cos(2 * w * s), 0.0, 0.6 * math.sin(w * s)]
+        assert law(t).tobytes() == np.array(values).tobytes()

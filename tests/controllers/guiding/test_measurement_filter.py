@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from controllers.guiding.measurement_filter import ModelFilter, filter_gain, noise_ratio
+from controllers.guiding.motions import Sinusoid
 from envs import systems
+from envs.angles import wrap_angle
 from envs.control import Command
 
 H = 0.01  # the sampled loop's control tick [s]
@@ -98,3 +100,61 @@ def test_the_strategy_decides_on_the_estimate():
         seen[tau] = math.sqrt(2.0 * d["V_B"]) - 0.5
     assert seen[None] == pytest.approx(0.01, abs=1e-4)
     assert seen[0.2] == pytest.approx(filter_gain(H, 0.2) * 0.01, abs=1e-4)
+
+
+def _array_filter(system, tau, ticks):
+    """The filter of the module docstring in numpy arrays: ``(t, y, command)`` per tick
+    (the command given after the tick's estimate), the estimates."""
+    angles = np.flatnonzero(system.angle_mask)
+    x, t_last, command, out = None, 0.0, None, []
+    for t, y, next_command in ticks:
+        if x is None:
+            x = np.array(y, dtype=float)
+        else:
+            pred = x.copy()
+            if command is not None and t > t_last:
+                steps = max(1, math.ceil((t - t_last) / 0.005))
+                h = (t - t_last) / steps
+                for j in range(steps):
+                    u = command.input(t_last + (j + 0.5) * h, pred)
+                    pred = pred + h * (system.G(pred) @ u)
+            innovation = y - pred
+            for i in angles:
+                innovation[i] = wrap_angle(float(innovation[i]))
+            x = pred + filter_gain(t - t_last, tau) * innovation
+        t_last, command = t, next_command
+        out.append(x.copy())
+    return out
+
+
+@pytest.mark.parametrize("name", ["trailer_robot", "fire_truck", "unicycle"])
+def test_the_float_filter_has_the_bits_of_the_array_arithmetic(name):
+    """Noisy samples at irregular intervals (a few exactly zero components, angles across the
+    cut now and then), commands that alternate between constant inputs (signed zeros among
+    them) and sinusoid periods: the estimates of :class:`ModelFilter` are those of the array
+    formulation, bit for bit."""
+    system = systems.get(name)
+    rng = np.random.default_rng(2003)
+    sinusoid = Sinusoid(m=system.m, a_input=0, b_input=1, k=2, a=0.7, b=-0.4, T=0.9)
+    ticks, t = [], 0.0
+    for k in range(400):
+        t += H * (1.0 + 1e-13 * rng.integers(-3, 4)) if k % 50 else 0.013
+        y = 0.3 * rng.standard_normal(system.n)
+        if k % 9 == 0:
+            y[rng.integers(system.n)] = 0.0
+        if k % 11 == 0:  # angles measured across the cut
+            y[system.angle_mask] += 6.0
+        if k % 3 == 0:
+            cmd = sinusoid.command(t - 0.1 * rng.random(), t)
+        else:
+            u = rng.standard_normal(system.m)
+            u[rng.integers(system.m)] = -0.0 if k % 2 else 0.0
+            cmd = Command(u=u)
+        ticks.append((t, y, cmd))
+    filt = ModelFilter(system, tau=0.2)
+    got = []
+    for t, y, cmd in ticks:
+        got.append(filt.update(t, y))
+        filt.commanded(cmd)
+    for a, b in zip(got, _array_filter(system, 0.2, ticks)):
+        assert a.tobytes() == b.tobytes()
