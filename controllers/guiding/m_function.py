@@ -234,9 +234,9 @@ class MFunctionStrategy:
     def _command(self, t: float, x: list[float]) -> Command:
         if self._active is not None:  # a virtual period is never cut (whole periods only)
             direction, phase = self._active
-            running = self._c.motions[direction].current(t, phase, self._diag(x))
-            if running is not None:
-                return running
+            motion = self._c.motions[direction]
+            if motion.runs_at(t):
+                return motion.current(t, phase, self._diag(x))
         for _ in range(64):  # stage transitions within one call
             cmd = self._cycle_command(t, x) if self._cycle is not None else self._e1(t, x)
             if cmd is not None:

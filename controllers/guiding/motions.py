@@ -352,6 +352,11 @@ class BracketMotion:
     def running(self) -> bool:
         return self._period is not None
 
+    def runs_at(self, t: float) -> bool:
+        """Whether a period is in force at ``t`` (:meth:`current` gives its command)."""
+        p = self._period
+        return p is not None and t < p.end
+
     def current(self, t: float, phase: str = "",
                 diagnostics: dict[str, float] | None = None) -> Command | None:
         """The command of the period in force at ``t``, or ``None`` if no period is running
