@@ -240,6 +240,7 @@ class DriftFreeSystem:
         self._G_scalar = sp.lambdify(self.symbols, self.G_sym.tolist(), modules="math")
         self._G_batch: Callable | None = None
         self._euler: Callable | None = None
+        self._support: tuple[tuple[int, ...], ...] | None = None
         if self.domain:
             exprs = [c.expr for c in self.domain]
             self._margins = sp.lambdify(self.symbols, exprs, modules="math")
@@ -290,9 +291,11 @@ class DriftFreeSystem:
     @property
     def G_support(self) -> tuple[tuple[int, ...], ...]:
         """For each row of ``G``, the inputs whose field has a component there that is not
-        identically zero (as written)."""
-        return tuple(tuple(j for j in range(self.m) if self.G_sym[i, j] != 0)
-                     for i in range(self.n))
+        identically zero (as written); computed once."""
+        if self._support is None:
+            self._support = tuple(tuple(j for j in range(self.m) if self.G_sym[i, j] != 0)
+                                  for i in range(self.n))
+        return self._support
 
     def euler_step(self, x: Sequence[float], u: Sequence[float], h: float) -> list[float]:
         """``x + h * (G(x) @ u)`` as plain floats, with the bits of numpy's expression.
