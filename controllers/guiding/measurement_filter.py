@@ -22,9 +22,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
+from controllers.guiding.motions import SinusoidLaw
 from envs.angles import wrap_angle
 from envs.control import Command
 from envs.drift_free import DriftFreeSystem
@@ -53,6 +55,11 @@ def noise_ratio(dt: float, tau: float) -> float:
 class ModelFilter:
     """The filter of the module docstring for one system.
 
+    The estimate is kept as plain floats: the prediction's Euler steps are
+    :meth:`~envs.drift_free.DriftFreeSystem.euler_step` (numpy's bits of ``x + h G(x) u``) and
+    the relaxation is the same elementwise products and sums as numpy's, so the estimate is
+    the one of the array arithmetic at a fraction of its cost per tick.
+
     Attributes:
         system: the drift-free model whose fields predict the motion between calls.
         tau: the filter's time constant [s].
@@ -60,17 +67,20 @@ class ModelFilter:
 
     system: DriftFreeSystem
     tau: float
-    _x: np.ndarray | None = field(default=None, init=False, repr=False)
+    _x: list[float] | None = field(default=None, init=False, repr=False)
     _t: float = field(default=0.0, init=False, repr=False)
     _command: Command | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
-        self._angles = np.asarray(self.system.angle_mask, dtype=bool)
+        self._angles = tuple(i for i, a in enumerate(self.system.angle_mask) if a)
+        # per sampling interval: (Euler substeps, their length, filter gain); a sampled loop
+        # has a handful of intervals (its tick, up to the rounding of the clock)
+        self._intervals: dict[float, tuple[int, float, float]] = {}
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         """Start from the measurement ``x0`` at ``t0``, no command in force."""
-        self._x = np.array(x0, dtype=float, copy=True)
+        self._x = np.asarray(x0, dtype=float).tolist()
         self._t = float(t0)
         self._command = None
 
@@ -78,28 +88,56 @@ class ModelFilter:
         """The command the strategy gave at the last :meth:`update` (used for the prediction)."""
         self._command = command
 
-    def _predict(self, t: float) -> np.ndarray:
-        x = np.array(self._x, dtype=float, copy=True)
-        if self._command is None or t <= self._t:
+    def _interval(self, dt: float) -> tuple[int, float, float]:
+        """Euler substeps, their length and the filter gain of the interval ``dt``, kept."""
+        if len(self._intervals) >= 64:
+            self._intervals.clear()
+        steps = max(1, int(math.ceil(dt / _SUBSTEP)))
+        got = self._intervals[dt] = (steps, dt / steps, filter_gain(dt, self.tau))
+        return got
+
+    def _predict(self, x: list[float], t0: float, steps: int, h: float) -> list[float]:
+        """``x`` moved by ``steps`` Euler steps of length ``h`` from ``t0`` along the
+        command in force, its input taken at each step's midpoint."""
+        command = self._command
+        law = command.u
+        step = self.system.euler_step
+        if command.feedback is None and not callable(law):
+            u = np.asarray(law, dtype=float).tolist()  # the same vector at every step
+            for _ in range(steps):
+                x = step(x, u, h)
             return x
-        steps = max(1, int(math.ceil((t - self._t) / _SUBSTEP)))
-        h = (t - self._t) / steps
+        # a sinusoid's period gives its input as floats
+        values = law.values if type(law) is SinusoidLaw else None
         for j in range(steps):
-            s = self._t + (j + 0.5) * h
-            u = self._command.input(s, x)
-            x = x + h * (self.system.G(x) @ u)
+            s = t0 + (j + 0.5) * h
+            if values is not None:
+                u = values(s)
+            else:
+                u = command.input(s, np.array(x) if command.is_feedback else None).tolist()
+            x = step(x, u, h)
         return x
 
     def update(self, t: float, y: np.ndarray) -> np.ndarray:
         """The estimate at ``t`` after the measurement ``y`` (the first call starts from it)."""
-        y = np.asarray(y, dtype=float)
-        if self._x is None:
-            self.reset(y, t)
-            return self._x.copy()
-        pred = self._predict(t)
-        innovation = y - pred
-        for i in np.flatnonzero(self._angles):
-            innovation[i] = wrap_angle(float(innovation[i]))
-        self._x = pred + filter_gain(t - self._t, self.tau) * innovation
+        return np.array(self.estimate(t, y))
+
+    def estimate(self, t: float, y: np.ndarray | Sequence[float]) -> list[float]:
+        """:meth:`update` as a new list of plain floats."""
+        ys = np.asarray(y, dtype=float).tolist()
+        x, t0 = self._x, self._t
+        if x is None:
+            self.reset(ys, t)
+            return list(self._x)
+        dt = t - t0
+        interval = self._intervals.get(dt)
+        steps, h, k = self._interval(dt) if interval is None else interval
+        if self._command is not None and t > t0:
+            x = self._predict(x, t0, steps, h)
+        innovation = [yi - p for p, yi in zip(x, ys)]
+        for i in self._angles:
+            innovation[i] = wrap_angle(innovation[i])
+        estimate = [p + k * d for p, d in zip(x, innovation)]
+        self._x = estimate
         self._t = float(t)
-        return self._x.copy()
+        return list(estimate)
