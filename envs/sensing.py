@@ -84,6 +84,12 @@ class SensorModel:
         outlier_offset: displacement of an outlier fix [m].
         gate: chi-square bound (3 degrees of freedom) on a fix's normalised innovation;
             the default is the 0.999 quantile.
+        relock_after: this many consecutive fixes failing the gate mean that the estimate,
+            not the fixes, is wrong (the odometry misled it beyond the gate): the pose is
+            re-initialised from the next fix that fails the gate, as from the first fix of a
+            run (``0``: never). A consistent filter fails the gate with probability 0.001 per
+            fix, so ``relock_after`` failures in a row are not noise; an outlier fix
+            (``outlier_probability``) is followed by good fixes, which pass the gate.
     """
 
     wheel_counts: int = 4096
@@ -99,12 +105,16 @@ class SensorModel:
     outlier_probability: float = 0.0
     outlier_offset: float = 1.0
     gate: float = 16.27
+    relock_after: int = 5
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ValueError(f"sensor parameter {f.name} must be a finite number, got {v!r}")
+        if int(self.relock_after) != self.relock_after or self.relock_after < 0:
+            raise ValueError(f"sensor parameter relock_after must be an integer >= 0, got "
+                             f"{self.relock_after!r}")
         for name in ("wheel_counts", "joint_counts"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"sensor parameter {name} must be >= 1, got {getattr(self, name)!r}")
@@ -161,6 +171,7 @@ class Estimator:
     seed: int = 0
     fixes_used: int = 0
     fixes_rejected: int = 0
+    relocks: int = 0
     nis: list[float] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -203,7 +214,8 @@ class Estimator:
         self._history: deque[_Tick] = deque(maxlen=self._lag + 1)
         self._history.append(_Tick(0.0, 0.0, self._s, self._P, (x, y, yaw)))
         self._k = 0
-        self.fixes_used = self.fixes_rejected = 0
+        self.fixes_used = self.fixes_rejected = self.relocks = 0
+        self._failed_in_row = 0
         self.nis = []
 
     def update(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -308,6 +320,23 @@ class Estimator:
         return s, (m00, m01, m02, m03, m01, m11, m12, m13, m02, m12, m22, m23,
                    m03, m13, m23, m33)
 
+    def _updated(self, s: tuple[float, ...], P: tuple[float, ...], nu: list[float],
+                 Si: list[list[float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The Kalman update of ``(s, P)`` by the innovation ``nu`` (``Si = S^-1``)."""
+        R = self._r_diag
+        # K = P H^T S^-1 (4 x 3), s += K nu, P = (I - K H) P (I - K H)^T + K R K^T
+        PH = [[P[4 * i + j] for j in range(3)] for i in range(4)]
+        K = [[sum(PH[i][k] * Si[k][j] for k in range(3)) for j in range(3)] for i in range(4)]
+        s = tuple(s[i] + sum(K[i][j] * nu[j] for j in range(3)) for i in range(4))
+        IKH = [[(1.0 if i == j else 0.0) - (K[i][j] if j < 3 else 0.0) for j in range(4)]
+               for i in range(4)]
+        Pm = [[P[4 * i + j] for j in range(4)] for i in range(4)]
+        A = [[sum(IKH[i][k] * Pm[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+        P = tuple(sum(A[i][k] * IKH[j][k] for k in range(4))
+                  + sum(K[i][k] * R[k] * K[j][k] for k in range(3))
+                  for i in range(4) for j in range(4))
+        return s, P
+
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
         the ticks since again."""
@@ -329,19 +358,20 @@ class Estimator:
         self.nis.append(nis)
         if nis > c.gate:
             self.fixes_rejected += 1
-            return
-        self.fixes_used += 1
-        # K = P H^T S^-1 (4 x 3), s += K nu, P = (I - K H) P (I - K H)^T + K R K^T
-        PH = [[P[4 * i + j] for j in range(3)] for i in range(4)]
-        K = [[sum(PH[i][k] * Si[k][j] for k in range(3)) for j in range(3)] for i in range(4)]
-        s = tuple(s[i] + sum(K[i][j] * nu[j] for j in range(3)) for i in range(4))
-        IKH = [[(1.0 if i == j else 0.0) - (K[i][j] if j < 3 else 0.0) for j in range(4)]
-               for i in range(4)]
-        Pm = [[P[4 * i + j] for j in range(4)] for i in range(4)]
-        A = [[sum(IKH[i][k] * Pm[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
-        P = tuple(sum(A[i][k] * IKH[j][k] for k in range(4))
-                  + sum(K[i][k] * R[k] * K[j][k] for k in range(3))
-                  for i in range(4) for j in range(4))
+            self._failed_in_row += 1
+            if not (c.relock_after and self._failed_in_row > c.relock_after):
+                return
+            # Lost: the estimate of the fix's time restarts from the fix, as the run's start
+            # does from its first fix (the bias estimate and its variance are kept).
+            self.relocks += 1
+            self._failed_in_row = 0
+            s = (float(z[0]), float(z[1]), s[2] + nu[2], s[3])  # heading unwrapped
+            P = (R[0], 0.0, 0.0, 0.0, 0.0, R[1], 0.0, 0.0, 0.0, 0.0, R[2], 0.0,
+                 0.0, 0.0, 0.0, P[15])
+        else:
+            self._failed_in_row = 0
+            self.fixes_used += 1
+            s, P = self._updated(s, P, nu, Si)
         ticks = list(self._history)
         ticks[0] = _Tick(old.d, old.g, s, P, old.truth)
         for k in range(1, len(ticks)):
