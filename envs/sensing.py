@@ -60,6 +60,11 @@ __all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "estimation_
 SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
 
+CONSISTENCY_COUNTS = 5
+"""Disagreement of the two odometry wheels with the gyro over a tick, in encoder counts,
+beyond which a wheel is taken not to roll on the ground (quantisation alone gives at most 2;
+the gyro's noise over a tick is far below a count on these tracks)."""
+
 
 @dataclass(frozen=True)
 class SensorModel:
@@ -145,6 +150,7 @@ class _Tick:
     s: tuple[float, ...]
     P: tuple[float, ...]
     truth: tuple[float, float, float]
+    extra: float = 0.0  # added travel uncertainty (Estimator._travel)
 
 
 @dataclass
@@ -160,6 +166,8 @@ class Estimator:
         wheel_radius: radii of those wheels [m].
         joint_qadr: ``qpos`` addresses of the joints read by absolute encoders.
         seed: seed of the sensor noise.
+        track: lateral offset [m] of the first odometry wheel from the second (positive:
+            the first is on the left), or 0: no check of the wheels against the gyro.
     """
 
     mode: str
@@ -169,6 +177,7 @@ class Estimator:
     wheel_radius: tuple[float, float]
     joint_qadr: tuple[int, ...]
     seed: int = 0
+    track: float = 0.0
     fixes_used: int = 0
     fixes_rejected: int = 0
     relocks: int = 0
@@ -191,6 +200,8 @@ class Estimator:
         self._sg2 = c.gyro_arw ** 2 * self.dt
         self._walk2 = c.gyro_bias_walk ** 2 * self.dt
         self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
+        self._consistency = CONSISTENCY_COUNTS * (2.0 * math.pi / c.wheel_counts) \
+            * max(self.wheel_radius)
 
     # -- run ---------------------------------------------------------------------------------
     def reset(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -224,13 +235,14 @@ class Estimator:
         c = self.sensors
         wheels = self._read_wheels(qpos)
         (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
-        d = 0.5 * (r0 * (wheels[0] - w0) + r1 * (wheels[1] - w1))
+        d0, d1 = r0 * (wheels[0] - w0), r1 * (wheels[1] - w1)
         self._wheels = wheels
         g = (yaw - self._yaw_true) + self._bias * self.dt \
             + self._arw_tick * float(self._gyro_rng.standard_normal())
         self._yaw_true = yaw
-        self._s, self._P = self._predict(self._s, self._P, d, g)
-        self._history.append(_Tick(d, g, self._s, self._P, (x, y, yaw)))
+        d, extra = self._travel(d0, d1, g)
+        self._s, self._P = self._predict(self._s, self._P, d, g, extra)
+        self._history.append(_Tick(d, g, self._s, self._P, (x, y, yaw), extra))
         self._k += 1
         if self.mode == "fused":
             k_fix = self._k - self._lag
@@ -272,8 +284,28 @@ class Estimator:
         n = self.sensors.wheel_counts
         return (_quantise(qpos[self.wheel_qadr[0]], n), _quantise(qpos[self.wheel_qadr[1]], n))
 
-    def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float
-                 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def _travel(self, d0: float, d1: float, g: float) -> tuple[float, float]:
+        """The reference point's travel over a tick from the two wheels' travels ``d0, d1``
+        and the gyro's ``g``, and the extra standard deviation [m] to allow for it.
+
+        On a rigid axle the wheels' travels differ by the turn, ``d1 - d0 = track * g``
+        (``track`` the first wheel's lateral offset from the second), and each wheel with the
+        turn gives the axle's travel: ``d0 + track g / 2`` and ``d1 - track g / 2``,
+        whose mean is the usual ``(d0 + d1) / 2``. Where they disagree by more than
+        ``CONSISTENCY_COUNTS`` encoder counts, a wheel is not rolling on the ground (lifted
+        by uneven ground, or skidding): a free wheel keeps turning by its own inertia, so the
+        wheel that turned less is taken, and the disagreement is added to the travel's
+        uncertainty so that the fixes, not the odometry, carry the estimate.
+        """
+        c0 = d0 + 0.5 * self.track * g
+        c1 = d1 - 0.5 * self.track * g
+        gap = abs(c0 - c1)
+        if not self.track or gap <= self._consistency:
+            return 0.5 * (d0 + d1), 0.0
+        return (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
+
+    def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float,
+                 extra: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """One EKF prediction (module docstring) in plain floats: ``F P F^T + Q`` written out
         for the symmetric ``P`` and ``F = I + E``, whose only off-diagonal entries are
         ``F02, F03, F12, F13, F23``; ``Q = G diag(sd^2, sg^2) G^T`` with
@@ -307,7 +339,7 @@ class Estimator:
         m13 = p13 + a1 * p23 + b1 * p33
         m22 = u22 - dt * u23
         m23 = p23 - dt * p33
-        sd = self.sensors.odometry_scale * abs(d) + self._quant
+        sd = self.sensors.odometry_scale * abs(d) + self._quant + extra
         sd2, sg2 = sd * sd, self._sg2
         h0, h1 = -0.5 * d * sm, 0.5 * d * cm  # G[0][1], G[1][1]
         m00 += sd2 * cm * cm + sg2 * h0 * h0
@@ -373,10 +405,11 @@ class Estimator:
             self.fixes_used += 1
             s, P = self._updated(s, P, nu, Si)
         ticks = list(self._history)
-        ticks[0] = _Tick(old.d, old.g, s, P, old.truth)
+        ticks[0] = _Tick(old.d, old.g, s, P, old.truth, old.extra)
         for k in range(1, len(ticks)):
-            s, P = self._predict(s, P, ticks[k].d, ticks[k].g)
-            ticks[k] = _Tick(ticks[k].d, ticks[k].g, s, P, ticks[k].truth)
+            t = ticks[k]
+            s, P = self._predict(s, P, t.d, t.g, t.extra)
+            ticks[k] = _Tick(t.d, t.g, s, P, t.truth, t.extra)
         self._history = deque(ticks, maxlen=self._lag + 1)
         self._s, self._P = s, P
 
@@ -409,14 +442,15 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
             raise ValueError(f"unknown sensor parameter(s) {', '.join(unknown)}; valid: "
                              f"{', '.join(valid)}")
         sensors = SensorModel(**dict(sensors))
-    qadr, radius = [], []
+    qadr, radius, lateral = [], [], []
     for w in vehicle.odometry_wheels:
         body = model.body(f"{w}_wheel")
         qadr.append(int(model.jnt_qposadr[int(body.jntadr[0])]))
         radius.append(vehicle.radius[w])
+        lateral.append(float(model.body_pos[body.id][1]))
     joints = [vehicle.qadr[j] for j in (*vehicle.steer_joints, *vehicle._extra_joints())]
     return Estimator(mode, sensors, dt, (qadr[0], qadr[1]), (radius[0], radius[1]),
-                     tuple(joints), seed=int(seed))
+                     tuple(joints), seed=int(seed), track=lateral[0] - lateral[1])
 
 
 def estimation_errors(traj: Any, system: Any) -> dict[str, float] | None:
