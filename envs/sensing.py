@@ -28,6 +28,12 @@ Sensors (:class:`SensorModel`):
   ``t_f + fix_latency``; with probability ``outlier_probability`` a fix is displaced by
   ``outlier_offset`` in a random direction.
 
+Two guards keep the estimate on the vehicle when the odometry is wrong: the two wheels are
+checked against the gyro (a rigid axle's wheels differ by the turn; a wheel off uneven ground
+spins on by its own inertia), and after ``relock_after`` fixes in a row fail the gate the
+pose restarts from a fix (a filter misled beyond its gate would otherwise reject every later
+fix).
+
 The filter handles the latency by keeping the last ``fix_latency`` of predictions: a fix
 measured at ``t_f`` updates the estimate stored for ``t_f``, and the ticks after it are
 predicted again from their stored odometry.
@@ -60,10 +66,6 @@ __all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "estimation_
 SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
 
-CONSISTENCY_COUNTS = 5
-"""Disagreement of the two odometry wheels with the gyro over a tick, in encoder counts,
-beyond which a wheel is taken not to roll on the ground (quantisation alone gives at most 2;
-the gyro's noise over a tick is far below a count on these tracks)."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,10 @@ class SensorModel:
             run (``0``: never). A consistent filter fails the gate with probability 0.001 per
             fix, so ``relock_after`` failures in a row are not noise; an outlier fix
             (``outlier_probability``) is followed by good fixes, which pass the gate.
+        wheel_consistency: disagreement of the two odometry wheels with the gyro over a
+            tick, in encoder counts, beyond which a wheel is taken not to roll on the ground
+            (``0``: never; quantisation alone gives at most 2 counts, the gyro's noise over a
+            tick far less than one on these tracks).
     """
 
     wheel_counts: int = 4096
@@ -111,6 +117,7 @@ class SensorModel:
     outlier_offset: float = 1.0
     gate: float = 16.27
     relock_after: int = 5
+    wheel_consistency: float = 5.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -124,7 +131,7 @@ class SensorModel:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"sensor parameter {name} must be >= 1, got {getattr(self, name)!r}")
         for name in ("gyro_arw", "gyro_bias", "gyro_bias_walk", "odometry_scale",
-                     "fix_latency", "outlier_offset"):
+                     "fix_latency", "outlier_offset", "wheel_consistency"):
             if getattr(self, name) < 0:
                 raise ValueError(f"sensor parameter {name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("fix_period", "fix_position_sigma", "fix_heading_sigma", "gate"):
@@ -200,7 +207,7 @@ class Estimator:
         self._sg2 = c.gyro_arw ** 2 * self.dt
         self._walk2 = c.gyro_bias_walk ** 2 * self.dt
         self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
-        self._consistency = CONSISTENCY_COUNTS * (2.0 * math.pi / c.wheel_counts) \
+        self._consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
             * max(self.wheel_radius)
 
     # -- run ---------------------------------------------------------------------------------
@@ -292,7 +299,7 @@ class Estimator:
         (``track`` the first wheel's lateral offset from the second), and each wheel with the
         turn gives the axle's travel: ``d0 + track g / 2`` and ``d1 - track g / 2``,
         whose mean is the usual ``(d0 + d1) / 2``. Where they disagree by more than
-        ``CONSISTENCY_COUNTS`` encoder counts, a wheel is not rolling on the ground (lifted
+        ``wheel_consistency`` encoder counts, a wheel is not rolling on the ground (lifted
         by uneven ground, or skidding): a free wheel keeps turning by its own inertia, so the
         wheel that turned less is taken, and the disagreement is added to the travel's
         uncertainty so that the fixes, not the odometry, carry the estimate.
@@ -300,7 +307,7 @@ class Estimator:
         c0 = d0 + 0.5 * self.track * g
         c1 = d1 - 0.5 * self.track * g
         gap = abs(c0 - c1)
-        if not self.track or gap <= self._consistency:
+        if not (self.track and self._consistency) or gap <= self._consistency:
             return 0.5 * (d0 + d1), 0.0
         return (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
 

@@ -179,3 +179,81 @@ def env_system(name):
 def test_estimator_rejects_a_latency_off_the_tick():
     with pytest.raises(ValueError, match="multiple of the control tick"):
         Estimator("fused", SensorModel(fix_latency=0.015), 0.01, (0, 1), (0.1, 0.1), ())
+
+
+def _still_estimator(mode: str, **sensors):
+    """A fwd_car estimator without gyro noise or bias, started at the origin."""
+    env = envs.make("fwd_car", "mujoco")
+    est = make_estimator(mode, env.vehicle, env.physics.model.ptr, 0.01,
+                         {"gyro_arw": 0.0, "gyro_bias": 0.0, **sensors}, seed=3)
+    q = [0.0] * env.physics.model.nq
+    est.reset(q, 0.0, 0.0, 0.0)
+    return est, q
+
+
+def test_a_wheel_spinning_off_the_ground_is_not_travel():
+    """A rigid axle's wheels differ by the turn (d1 - d0 = track g). A rear wheel that lost
+    the ground (uneven ground under a rigid four-wheeled chassis) spins on by its inertia
+    while the car stands: the mean of the two encoders would move the estimate by half the
+    spinning wheel's travel; checked against the gyro, the still wheel is taken."""
+    est, q = _still_estimator("odometry")
+    a, _ = est.wheel_qadr
+    for _ in range(100):  # 1 s of a wheel spinning at 15 rad/s, the car at rest
+        q[a] += 0.15
+        est.update(q, 0.0, 0.0, 0.0)
+    np.testing.assert_allclose(est.s[:3], 0.0, atol=1e-12)
+    off, q = _still_estimator("odometry", wheel_consistency=0.0)
+    for _ in range(100):
+        q[a] += 0.15
+        off.update(q, 0.0, 0.0, 0.0)
+    r = off.wheel_radius[0]
+    assert off.s[0] == pytest.approx(0.5 * r * 15.0, rel=1e-3)  # the check off: 1.1 m
+
+
+def test_both_wheels_on_an_arc_are_the_usual_odometry():
+    """Wheels that agree with the gyro give the mean travel: the arc's closed form."""
+    est, q = _still_estimator("odometry", wheel_counts=2 ** 20)
+    a, b = est.wheel_qadr
+    r, track = est.wheel_radius[0], est.track
+    x = y = yaw = 0.0
+    dyaw, d = 0.004, 0.003  # per tick: 0.4 rad/s, 0.3 m/s (turning left: the right wheel faster)
+    for _ in range(200):
+        q[a] += (d - 0.5 * track * dyaw) / r
+        q[b] += (d + 0.5 * track * dyaw) / r
+        m = yaw + 0.5 * dyaw
+        x, y, yaw = x + d * math.cos(m), y + d * math.sin(m), yaw + dyaw
+        est.update(q, x, y, yaw)
+    np.testing.assert_allclose(est.s[:3], [x, y, yaw], atol=2e-4)
+
+
+def test_a_lost_estimate_relocks_on_the_fixes():
+    """The vehicle slides 0.5 m without its wheels turning (a push, ice): every later fix
+    fails the chi-square gate of a filter that trusts its odometry. After relock_after
+    failures in a row the pose restarts from a fix and follows the fixes again; without the
+    relock the estimate stays 0.5 m off for good."""
+    for relock, within in ((5, 0.1), (0, None)):
+        est, q = _still_estimator("fused", relock_after=relock)
+        for _ in range(300):  # 3 s, 14 fixes after the first arrives
+            est.update(q, 0.5, 0.0, 0.0)
+        error = abs(est.s[0] - 0.5)
+        if within is None:
+            assert est.fixes_used == 0 and error > 0.45
+        else:
+            assert est.relocks == 1 and est.fixes_used >= 5 and error < within
+
+
+@pytest.mark.slow
+def test_car_parks_with_fused_sensing_on_an_ice_sheet_edge():
+    """The 1 mm ice sheet of a perturbation draw (tuning seed 1000, run 0 of family all)
+    under the car's left wheels at the goal: the rigid car rests on three wheels and its right
+    rear wheel spins off the ground. Read as travel it left the estimate at the goal while
+    the car reversed 0.45 m, and the filter then rejected every fix; with the wheels checked
+    against the gyro the car parks on the truth."""
+    env = envs.make("fwd_car", "mujoco", sensing="fused", sensing_seed=176627207,
+                    ice_x=-0.1723, ice_y=0.6886, ice_length=1.5, ice_width=1.5,
+                    ice_friction=0.5)
+    tr = env.rollout(controllers.make(env, "guiding-parallel"),
+                     scenarios.parking_cases("fwd_car")["parallel"], 120.0, tol=0.02)
+    assert tr.status == "converged"
+    assert np.linalg.norm(tr.x[-1]) <= 0.02
+    assert np.abs(_pose_errors(env, tr)[-1, :2]).max() < 0.02
