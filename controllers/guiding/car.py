@@ -30,6 +30,7 @@ from typing import Iterator
 import numpy as np
 import sympy as sp
 
+from controllers.guiding.measurement_filter import ModelFilter
 from controllers.guiding.primitives import sign
 from controllers.guiding.steps import GuardedStep, Practicalities, StepStrategy
 from envs.control import ControllerFailure
@@ -319,15 +320,32 @@ class CarParallelParking(_CarStrategy):
         system: the catalogued ``fwd_car``.
         alpha: ``> 1``; scales ``phi_star`` with ``V(p)`` (shallow manoeuvres near the goal).
         phi_lim: steering cap in ``(0, pi/2)`` (default ``pi/4``), or ``None`` (uncapped).
+        filter_tau: ``None`` or 0 (the ideal model: the state is known), or the time constant
+            [s] of a :class:`~controllers.guiding.measurement_filter.ModelFilter` through
+            which the measured state passes before the strategy decides on it.
         practical: the shared practicalities.
     """
 
     def __init__(self, system: DriftFreeSystem, alpha: float = 10.0,
-                 phi_lim: float | None = QUARTER_PI, practical: Practicalities | None = None) -> None:
+                 phi_lim: float | None = QUARTER_PI, practical: Practicalities | None = None,
+                 filter_tau: float | None = None) -> None:
         super().__init__(system, alpha, practical or Practicalities())
         if phi_lim is not None and not (0.0 < phi_lim < HALF_PI):
             raise ValueError(f"phi_lim must be in (0, pi/2) or None (uncapped), got {phi_lim!r}")
         self.phi_lim = None if phi_lim is None else float(phi_lim)
+        self._filter = None if not filter_tau else ModelFilter(system, float(filter_tau))
+
+    def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
+        super().reset(x0, t0)
+        if self._filter is not None:
+            self._filter.reset(x0, t0)
+
+    def __call__(self, t: float, x: np.ndarray):
+        if self._filter is None:
+            return super().__call__(t, x)
+        command = super().__call__(t, self._filter.update(t, x))
+        self._filter.commanded(command)
+        return command
 
     steer_restarts_on_drift = False
     """Steering steps (1b, 1d, 5) do not restart on drift of ``x, y, theta``: on a sampled

@@ -70,13 +70,17 @@ CAR_ORIGINAL_SAMPLED = {**_SAMPLED_TOLERANCES, "input_bounds": (1.0, 0.3), "N": 
 N = 30 the cycle is 3x longer for no gain in accuracy (with the literal sizing, N = 5 leaves
 y = 0.5 m unparked; the homogeneous sizing parks with N = 5 too, docs/guiding/chapter2.md)."""
 CAR_PARALLEL_SAMPLED = {**_SAMPLED_TOLERANCES, "input_bounds": 0.3, "alpha": 1000.0,
-                        "approach_time": 0.2, "approach_floor": 0.1}
+                        "approach_time": 0.2, "approach_floor": 0.1, "filter_tau": 0.2}
 """alpha = 1000 keeps phi_star = alpha V(p) above the switch tolerance on the centimetre-sized
 second cycle; with alpha = 10 the Step-3 steer (|phi_des| < switch_tol) is skipped and Step 4
 drives with phi = 0, where theta cannot reach 0 (the car drives away). approach_time = 0.2 s
 (floor 0.1): the car coasts ~2 cm past a switching surface at 0.3 m/s (0.02 rad of heading at
 pi/4 steering, four impasse tolerances); reaching each surface at 0.03 m/s leaves millimetres
-(docs/guiding/chapter2.md, "Parallel parking on the physics model")."""
+(docs/guiding/chapter2.md, "Parallel parking on the physics model"). filter_tau = 0.2 s
+(measurement_filter.ModelFilter): Step 1 tests the heading against switch_tol and impasse_tol,
+and a measured heading whose white noise is of that size sends Step 1 into its pi/4 heading
+correction pass after pass (docs/robustness/mechanisms.md); the filter leaves 0.16 of that
+noise and does not lag the moving state."""
 
 ENTRIES: list[ControllerSpec] = [
     ControllerSpec(
@@ -119,7 +123,8 @@ ENTRIES: list[ControllerSpec] = [
         summary="simplified parallel parking: one constant-steering arc phi_des = "
                 "atan((1 - cos theta)/y) zeroes theta and y together (dead-beat), steering capped",
         factory=make_car_parallel,
-        defaults={"alpha": 10.0, "phi_lim": math.pi / 4, **PRACTICALITY_DEFAULTS},
+        defaults={"alpha": 10.0, "phi_lim": math.pi / 4, "filter_tau": None,
+                  **PRACTICALITY_DEFAULTS},
         sampled_defaults=CAR_PARALLEL_SAMPLED,
     ),
 ]
