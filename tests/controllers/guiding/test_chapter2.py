@@ -650,8 +650,10 @@ def test_sampled_subalgorithm_1_without_approach_overshoots_theta_every_pass():
     # Defect: 1c drives until theta = 0 at phi = pi/4 and the car coasts ~2 cm past the
     # surface, i.e. ~0.02 rad of theta, four times the impasse tolerance: every pass of
     # Subalgorithm 1 ends outside T and the next one overshoots again (never parks).
+    # (The measurement filter off too: predicting the commanded stop, it also hides part of
+    # the coasting from Step 1.)
     x0 = (0.0, 0.03, 0.5, 0.03)
-    x, log = lagged_car_loop(sampled_parallel(approach_time=None), x0)
+    x, log = lagged_car_loop(sampled_parallel(approach_time=None, filter_tau=None), x0)
     runs = _phase_runs(log)
     assert runs.count("1b") >= 5 and "2" not in runs and log[-1][1] != "done"
     # Fix: the approach retiming (same path) reaches each surface at a tenth of the speed;
