@@ -47,9 +47,10 @@ past each switching surface (0.02 rad of heading at pi/4 steering, at the distur
 tolerance), which restarted Step 1 from mid-manoeuvre and made every Subalgorithm-1 pass
 overshoot theta; an open-loop arc (2.92) that misses y = 0 when the realised curvature is
 1-3 % off; and a Step-2 guard that fell below the switch tolerance near the goal. All its
-cells now park 10/10 (slowest run: noise, converged at 29.0 s of the 30 s budget — two
-Subalgorithm-1 passes on noise-sized headings at the start; the closest to the box edge
-ends at 0.9 cm and 0.6 deg).
+cells now park 10/10. Without the measurement filter (``filter_tau``, now a physics default,
+docs/robustness/mechanisms.md section 3) the slowest run, under noise, converged at 29.0 s of
+the 30 s budget after two Subalgorithm-1 passes on noise-sized headings; with it the slowest
+converges at 26.7 s (initial) and the farthest ends 0.99 cm / 0.22 deg from the goal.
 
 No row may be an infrastructure failure (``error``, ``wall_timeout``, ``crashed``): those
 are bugs, not findings. The whole module takes about 70 s on 2 cores.
