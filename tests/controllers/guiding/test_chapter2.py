@@ -721,3 +721,41 @@ def test_parallel_parking_steering_steps_do_not_restart_on_stopping_drift():
     again = ctrl(0.3, drifted)
     assert again.phase == "1b" and again.u[0] > 0
     assert ctrl.drifts == 1 and ctrl.restarts == 0
+
+
+class _NoisyMeasurement:
+    """The strategy sees the state with the `noise` family's white noise at moderate strength
+    (2.5 mm per position, 0.25 deg per angle, every call)."""
+
+    SIGMA = np.array([math.radians(0.25), 0.0025, 0.0025, math.radians(0.25)])
+
+    def __init__(self, inner, seed: int) -> None:
+        self.inner, self.rng = inner, np.random.default_rng(seed)
+
+    def reset(self, x0, t0=0.0):
+        self.inner.reset(x0, t0)
+
+    def __call__(self, t, x):
+        return self.inner(t, x + self.SIGMA * self.rng.standard_normal(4))
+
+
+def test_sampled_parallel_parking_filters_the_measured_heading():
+    # Defect: Step 1 tests the heading against switch_tol (2e-3) and impasse_tol (5e-3), and
+    # a heading read with 4.4e-3 rad of white noise sends it into the pi/4 heading correction
+    # (1b-1d) for an error that is noise; Step 6 ends on a noisy x. Fix: the measurement
+    # filter (filter_tau, a physics default) leaves 0.16 of the noise; no start needs the
+    # correction and every run parks within 5 mm.
+    spec = controllers.spec("fwd_car", "guiding-parallel")
+    assert spec.parameters("mujoco")["filter_tau"] == 0.2
+    assert spec.parameters("kinematic")["filter_tau"] is None  # the ideal model: x is known
+    runs = {}
+    for tau in (None, 0.2):
+        runs[tau] = []
+        for seed in range(10):
+            ctrl = _NoisyMeasurement(sampled_parallel(filter_tau=tau), seed)
+            x, log = lagged_car_loop(ctrl, (0.0, 0.0, 0.5, 0.0), t_final=60.0)
+            runs[tau].append((_phase_runs(log).count("1b"), log[-1][1],
+                              float(np.max(np.abs(x[1:3])))))
+    assert sum(n for n, _, _ in runs[None]) >= 1
+    assert max(e for _, _, e in runs[None]) > 0.005
+    assert all(n == 0 and phase == "done" and e <= 0.005 for n, phase, e in runs[0.2])
