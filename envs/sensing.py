@@ -28,6 +28,12 @@ Sensors (:class:`SensorModel`):
   ``t_f + fix_latency``; with probability ``outlier_probability`` a fix is displaced by
   ``outlier_offset`` in a random direction.
 
+Two guards keep the estimate on the vehicle when the odometry is wrong: the two wheels are
+checked against the gyro (a rigid axle's wheels differ by the turn; a wheel off uneven ground
+spins on by its own inertia), and after ``relock_after`` fixes in a row fail the gate the
+pose restarts from a fix (a filter misled beyond its gate would otherwise reject every later
+fix).
+
 The filter handles the latency by keeping the last ``fix_latency`` of predictions: a fix
 measured at ``t_f`` updates the estimate stored for ``t_f``, and the ticks after it are
 predicted again from their stored odometry.
@@ -61,6 +67,7 @@ SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
 
 
+
 @dataclass(frozen=True)
 class SensorModel:
     """The sensors of a vehicle and the absolute fixes (units SI; defaults: a small
@@ -84,6 +91,16 @@ class SensorModel:
         outlier_offset: displacement of an outlier fix [m].
         gate: chi-square bound (3 degrees of freedom) on a fix's normalised innovation;
             the default is the 0.999 quantile.
+        relock_after: this many consecutive fixes failing the gate mean that the estimate,
+            not the fixes, is wrong (the odometry misled it beyond the gate): the pose is
+            re-initialised from the next fix that fails the gate, as from the first fix of a
+            run (``0``: never). A consistent filter fails the gate with probability 0.001 per
+            fix, so ``relock_after`` failures in a row are not noise; an outlier fix
+            (``outlier_probability``) is followed by good fixes, which pass the gate.
+        wheel_consistency: disagreement of the two odometry wheels with the gyro over a
+            tick, in encoder counts, beyond which a wheel is taken not to roll on the ground
+            (``0``: never; quantisation alone gives at most 2 counts, the gyro's noise over a
+            tick far less than one on these tracks).
     """
 
     wheel_counts: int = 4096
@@ -99,17 +116,22 @@ class SensorModel:
     outlier_probability: float = 0.0
     outlier_offset: float = 1.0
     gate: float = 16.27
+    relock_after: int = 5
+    wheel_consistency: float = 5.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ValueError(f"sensor parameter {f.name} must be a finite number, got {v!r}")
+        if int(self.relock_after) != self.relock_after or self.relock_after < 0:
+            raise ValueError(f"sensor parameter relock_after must be an integer >= 0, got "
+                             f"{self.relock_after!r}")
         for name in ("wheel_counts", "joint_counts"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"sensor parameter {name} must be >= 1, got {getattr(self, name)!r}")
         for name in ("gyro_arw", "gyro_bias", "gyro_bias_walk", "odometry_scale",
-                     "fix_latency", "outlier_offset"):
+                     "fix_latency", "outlier_offset", "wheel_consistency"):
             if getattr(self, name) < 0:
                 raise ValueError(f"sensor parameter {name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("fix_period", "fix_position_sigma", "fix_heading_sigma", "gate"):
@@ -138,6 +160,7 @@ class _Tick(NamedTuple):
     s: tuple[float, ...]
     P: tuple[float, ...]
     truth: tuple[float, float, float]
+    extra: float = 0.0  # added travel uncertainty (Estimator._travel)
 
 
 @dataclass
@@ -153,6 +176,8 @@ class Estimator:
         wheel_radius: radii of those wheels [m].
         joint_qadr: ``qpos`` addresses of the joints read by absolute encoders.
         seed: seed of the sensor noise.
+        track: lateral offset [m] of the first odometry wheel from the second (positive:
+            the first is on the left), or 0: no check of the wheels against the gyro.
     """
 
     mode: str
@@ -162,8 +187,10 @@ class Estimator:
     wheel_radius: tuple[float, float]
     joint_qadr: tuple[int, ...]
     seed: int = 0
+    track: float = 0.0
     fixes_used: int = 0
     fixes_rejected: int = 0
+    relocks: int = 0
     nis: list[float] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -184,6 +211,8 @@ class Estimator:
         self._sg2 = c.gyro_arw ** 2 * self.dt
         self._walk2 = c.gyro_bias_walk ** 2 * self.dt
         self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
+        self._consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
+            * max(self.wheel_radius)
 
     # -- run ---------------------------------------------------------------------------------
     def reset(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -209,7 +238,8 @@ class Estimator:
         self._history: deque[_Tick] = deque(maxlen=self._lag + 1)
         self._history.append(_Tick(0.0, 0.0, self._s, self._P, (x, y, yaw)))
         self._k = 0
-        self.fixes_used = self.fixes_rejected = 0
+        self.fixes_used = self.fixes_rejected = self.relocks = 0
+        self._failed_in_row = 0
         self.nis = []
 
     def update(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -218,15 +248,16 @@ class Estimator:
         c = self.sensors
         wheels = self._read_wheels(qpos)
         (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
-        d = 0.5 * (r0 * (wheels[0] - w0) + r1 * (wheels[1] - w1))
+        d0, d1 = r0 * (wheels[0] - w0), r1 * (wheels[1] - w1)
         self._wheels = wheels
         if not self._gyro_noise:
             self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
         g = (yaw - self._yaw_true) + self._bias * self.dt \
             + self._arw_tick * self._gyro_noise.pop()
         self._yaw_true = yaw
-        self._s, self._P = self._predict(self._s, self._P, d, g)
-        self._history.append(_Tick(d, g, self._s, self._P, (x, y, yaw)))
+        d, extra = self._travel(d0, d1, g)
+        self._s, self._P = self._predict(self._s, self._P, d, g, extra)
+        self._history.append(_Tick(d, g, self._s, self._P, (x, y, yaw), extra))
         self._k += 1
         if self.mode == "fused":
             k_fix = self._k - self._lag
@@ -268,8 +299,28 @@ class Estimator:
         n = self.sensors.wheel_counts
         return (_quantise(qpos[self.wheel_qadr[0]], n), _quantise(qpos[self.wheel_qadr[1]], n))
 
-    def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float
-                 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def _travel(self, d0: float, d1: float, g: float) -> tuple[float, float]:
+        """The reference point's travel over a tick from the two wheels' travels ``d0, d1``
+        and the gyro's ``g``, and the extra standard deviation [m] to allow for it.
+
+        On a rigid axle the wheels' travels differ by the turn, ``d1 - d0 = track * g``
+        (``track`` the first wheel's lateral offset from the second), and each wheel with the
+        turn gives the axle's travel: ``d0 + track g / 2`` and ``d1 - track g / 2``,
+        whose mean is the usual ``(d0 + d1) / 2``. Where they disagree by more than
+        ``wheel_consistency`` encoder counts, a wheel is not rolling on the ground (lifted
+        by uneven ground, or skidding): a free wheel keeps turning by its own inertia, so the
+        wheel that turned less is taken, and the disagreement is added to the travel's
+        uncertainty so that the fixes, not the odometry, carry the estimate.
+        """
+        c0 = d0 + 0.5 * self.track * g
+        c1 = d1 - 0.5 * self.track * g
+        gap = abs(c0 - c1)
+        if not (self.track and self._consistency) or gap <= self._consistency:
+            return 0.5 * (d0 + d1), 0.0
+        return (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
+
+    def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float,
+                 extra: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """One EKF prediction (module docstring) in plain floats: ``F P F^T + Q`` written out
         for the symmetric ``P`` and ``F = I + E``, whose only off-diagonal entries are
         ``F02, F03, F12, F13, F23``; ``Q = G diag(sd^2, sg^2) G^T`` with
@@ -303,7 +354,7 @@ class Estimator:
         m13 = p13 + a1 * p23 + b1 * p33
         m22 = u22 - dt * u23
         m23 = p23 - dt * p33
-        sd = self.sensors.odometry_scale * abs(d) + self._quant
+        sd = self.sensors.odometry_scale * abs(d) + self._quant + extra
         sd2, sg2 = sd * sd, self._sg2
         h0, h1 = -0.5 * d * sm, 0.5 * d * cm  # G[0][1], G[1][1]
         m00 += sd2 * cm * cm + sg2 * h0 * h0
@@ -316,35 +367,15 @@ class Estimator:
         return s, (m00, m01, m02, m03, m01, m11, m12, m13, m02, m12, m22, m23,
                    m03, m13, m23, m33)
 
-    def _fix(self) -> None:
-        """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
-        the ticks since again. Plain floats, in the order of operations of the matrix
-        products ``K = P H^T S^-1``, ``s + K nu`` and the Joseph form
-        ``(I - K H) P (I - K H)^T + K R K^T``."""
-        c = self.sensors
-        old = self._history[0]
-        tx, ty, tyaw = old.truth
-        n0, n1, n2 = self._rng.standard_normal(3).tolist()
-        q0, q1, q2 = self._r_sqrt
-        z0, z1, z2 = tx + n0 * q0, ty + n1 * q1, tyaw + n2 * q2
-        if c.outlier_probability > 0 and self._rng.random() < c.outlier_probability:
-            a = self._rng.uniform(-math.pi, math.pi)
-            z0 += c.outlier_offset * math.cos(a)
-            z1 += c.outlier_offset * math.sin(a)
-        s, P = old.s, old.P
-        nu0, nu1, nu2 = z0 - s[0], z1 - s[1], wrap_angle(z2 - s[2])
-        R0, R1, R2 = R = self._r_diag
-        # S = H P H^T + R (3 x 3, symmetric) and its inverse by cofactors
-        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = _inverse3(
-            [[P[0] + R0, P[1], P[2]], [P[4], P[5] + R1, P[6]], [P[8], P[9], P[10] + R2]])
-        nis = (nu0 * a00 * nu0 + nu0 * a01 * nu1 + nu0 * a02 * nu2
-               + nu1 * a10 * nu0 + nu1 * a11 * nu1 + nu1 * a12 * nu2
-               + nu2 * a20 * nu0 + nu2 * a21 * nu1 + nu2 * a22 * nu2)
-        self.nis.append(nis)
-        if nis > c.gate:
-            self.fixes_rejected += 1
-            return
-        self.fixes_used += 1
+    def _updated(self, s: tuple[float, ...], P: tuple[float, ...], nu: Sequence[float],
+                 Si: list[list[float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The Kalman update of ``(s, P)`` by the innovation ``nu`` (``Si = S^-1``):
+        ``K = P H^T S^-1`` (4 x 3), ``s + K nu`` and the Joseph form
+        ``(I - K H) P (I - K H)^T + K R K^T``, in plain floats in the order of operations of
+        the matrix products."""
+        R0, R1, R2 = self._r_diag
+        nu0, nu1, nu2 = nu
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
         K = []
         for i in range(4):
             p0, p1, p2 = P[4 * i], P[4 * i + 1], P[4 * i + 2]
@@ -360,13 +391,56 @@ class Estimator:
         P = tuple((Ai[0] * Ij[0] + Ai[1] * Ij[1] + Ai[2] * Ij[2] + Ai[3] * Ij[3])
                   + (KRi[0] * Kj[0] + KRi[1] * Kj[1] + KRi[2] * Kj[2])
                   for Ai, KRi in zip(A, KR) for Ij, Kj in zip(IKH, K))
+        return s, P
+
+    def _fix(self) -> None:
+        """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
+        the ticks since again."""
+        c = self.sensors
+        old = self._history[0]
+        tx, ty, tyaw = old.truth
+        n0, n1, n2 = self._rng.standard_normal(3).tolist()
+        q0, q1, q2 = self._r_sqrt
+        z0, z1, z2 = tx + n0 * q0, ty + n1 * q1, tyaw + n2 * q2
+        if c.outlier_probability > 0 and self._rng.random() < c.outlier_probability:
+            a = self._rng.uniform(-math.pi, math.pi)
+            z0 += c.outlier_offset * math.cos(a)
+            z1 += c.outlier_offset * math.sin(a)
+        s, P = old.s, old.P
+        nu = (z0 - s[0], z1 - s[1], wrap_angle(z2 - s[2]))
+        R = self._r_diag
+        # S = H P H^T + R (3 x 3, symmetric) and its inverse by cofactors
+        S = [[P[0] + R[0], P[1], P[2]], [P[4], P[5] + R[1], P[6]], [P[8], P[9], P[10] + R[2]]]
+        Si = _inverse3(S)
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
+        nu0, nu1, nu2 = nu
+        nis = (nu0 * a00 * nu0 + nu0 * a01 * nu1 + nu0 * a02 * nu2
+               + nu1 * a10 * nu0 + nu1 * a11 * nu1 + nu1 * a12 * nu2
+               + nu2 * a20 * nu0 + nu2 * a21 * nu1 + nu2 * a22 * nu2)
+        self.nis.append(nis)
+        if nis > c.gate:
+            self.fixes_rejected += 1
+            self._failed_in_row += 1
+            if not (c.relock_after and self._failed_in_row > c.relock_after):
+                return
+            # Lost: the estimate of the fix's time restarts from the fix, as the run's start
+            # does from its first fix (the bias estimate and its variance are kept).
+            self.relocks += 1
+            self._failed_in_row = 0
+            s = (z0, z1, s[2] + nu[2], s[3])  # heading unwrapped
+            P = (R[0], 0.0, 0.0, 0.0, 0.0, R[1], 0.0, 0.0, 0.0, 0.0, R[2], 0.0,
+                 0.0, 0.0, 0.0, P[15])
+        else:
+            self._failed_in_row = 0
+            self.fixes_used += 1
+            s, P = self._updated(s, P, nu, Si)
         ticks = list(self._history)
-        ticks[0] = _Tick(old.d, old.g, s, P, old.truth)
+        ticks[0] = _Tick(old.d, old.g, s, P, old.truth, old.extra)
         predict = self._predict
         for k in range(1, len(ticks)):
             t = ticks[k]
-            s, P = predict(s, P, t.d, t.g)
-            ticks[k] = _Tick(t.d, t.g, s, P, t.truth)
+            s, P = predict(s, P, t.d, t.g, t.extra)
+            ticks[k] = _Tick(t.d, t.g, s, P, t.truth, t.extra)
         self._history = deque(ticks, maxlen=self._lag + 1)
         self._s, self._P = s, P
 
@@ -399,14 +473,15 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
             raise ValueError(f"unknown sensor parameter(s) {', '.join(unknown)}; valid: "
                              f"{', '.join(valid)}")
         sensors = SensorModel(**dict(sensors))
-    qadr, radius = [], []
+    qadr, radius, lateral = [], [], []
     for w in vehicle.odometry_wheels:
         body = model.body(f"{w}_wheel")
         qadr.append(int(model.jnt_qposadr[int(body.jntadr[0])]))
         radius.append(vehicle.radius[w])
+        lateral.append(float(model.body_pos[body.id][1]))
     joints = [vehicle.qadr[j] for j in (*vehicle.steer_joints, *vehicle._extra_joints())]
     return Estimator(mode, sensors, dt, (qadr[0], qadr[1]), (radius[0], radius[1]),
-                     tuple(joints), seed=int(seed))
+                     tuple(joints), seed=int(seed), track=lateral[0] - lateral[1])
 
 
 def estimation_errors(traj: Any, system: Any) -> dict[str, float] | None:
