@@ -36,6 +36,7 @@ from envs.control import Command, Controller, ControllerFailure
 from envs.drift_free import DriftFreeSystem
 from envs.kinematic_events import Event, GuardState, locate
 from envs.trajectory import (
+    attach_source,
     CHATTERING,
     CONTROLLER_FAILURE,
     CONVERGED,
@@ -272,6 +273,7 @@ class KinematicEnv:
         run = _RunState(t0=t0, t=t0, x=x.copy(), builder=TrajectoryBuilder(sys.name, self.backend,
                                                                    sys.n, sys.m))
         run.builder.monitor = monitor
+        attach_source(monitor, run.builder.samples_after)
         run.builder.meta.update(rtol=self.rtol, atol=self.atol, guard_tol=self.guard_tol,
                                 tol=float(tol), t0=t0, t_final_requested=t_final)
         try:

@@ -6,9 +6,10 @@ as the loop runs, then ``finish``), so the runner, the metrics and the recorder 
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -53,6 +54,19 @@ class StopRun(BaseException):
     def __init__(self, status: str, reason: str) -> None:
         super().__init__(reason)
         self.status, self.reason = status, reason
+
+
+SampleSource = Callable[[float], "tuple[int, Trajectory]"]
+"""``samples_after(t)`` of a running rollout: the index of the first sample kept after time
+``t`` and a :class:`Trajectory` of those samples (``TrajectoryBuilder.samples_after``)."""
+
+
+def attach_source(monitor: object, source: SampleSource) -> None:
+    """Hand a rollout's :data:`SampleSource` to its monitor if the monitor takes one (has an
+    ``attach`` method: a streaming recorder reads every channel of the samples from it)."""
+    hook = getattr(monitor, "attach", None)
+    if hook is not None:
+        hook(source)
 
 
 def thinned(phases: list[str], n: int) -> list[int]:
@@ -217,27 +231,40 @@ class TrajectoryBuilder:
         if self._pending is not None:
             self._store(self._pending)
             self._pending = None
-        N = len(self._t)
+        return self._build(0, status, reason)
+
+    def samples_after(self, t: float) -> tuple[int, Trajectory]:
+        """The samples kept so far with a time after ``t``, as the index of the first of them
+        and a :class:`Trajectory` (status ``running``) of them alone: what a streaming
+        recorder sends while the run goes on. A sample held back by the stride is left out
+        (it may still be replaced)."""
+        lo = bisect.bisect_right(self._t, t)
+        return lo, self._build(lo, "running", "the run goes on")
+
+    def _build(self, lo: int, status: str, reason: str) -> Trajectory:
+        diag = self._diag[lo:] if lo else self._diag
+        N = len(self._t) - lo
         keys: list[str] = []
-        for d in self._diag:
+        for d in diag:
             for k in d:
                 if k not in keys:
                     keys.append(k)
         diagnostics = {
-            k: np.array([float(d.get(k, math.nan)) for d in self._diag]) for k in keys
+            k: np.array([float(d.get(k, math.nan)) for d in diag]) for k in keys
         }
         channels = {}
         for name, values in self._channels.items():
-            if len(values) != N:
-                raise ValueError(f"channel {name!r} has {len(values)} samples, expected {N}")
-            channels[name] = np.array(values)
+            if len(values) - lo != N:
+                raise ValueError(f"channel {name!r} has {len(values)} samples, expected "
+                                 f"{N + lo}")
+            channels[name] = np.array(values[lo:] if lo else values)
         return Trajectory(
             system=self.system,
             backend=self.backend,
-            t=np.array(self._t),
-            x=np.array(self._x).reshape(N, self.n),
-            u=np.array(self._u).reshape(N, self.m),
-            phase=list(self._phase),
+            t=np.array(self._t[lo:] if lo else self._t),
+            x=np.array(self._x[lo:] if lo else self._x).reshape(N, self.n),
+            u=np.array(self._u[lo:] if lo else self._u).reshape(N, self.m),
+            phase=list(self._phase[lo:]),
             diagnostics=diagnostics,
             channels=channels,
             status=status,

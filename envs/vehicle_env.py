@@ -9,7 +9,10 @@ contact forces, body poses, clipped actions).
 
 from __future__ import annotations
 
+import bisect
 import math
+from itertools import chain
+from operator import itemgetter
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -21,7 +24,7 @@ from envs import knobs
 from envs.control import CONTROL_TIMESTEP, Command, Controller, ControllerFailure
 from envs.drift_free import DriftFreeSystem
 from envs.model import MODEL_OPTIONS, load_model
-from envs.physics import VehicleEnvironment, VehiclePhysics, VehicleTask
+from envs.physics import RUNNING, VehicleEnvironment, VehiclePhysics, VehicleTask
 from envs.scenes import Obstacles, Scene
 from envs.sensing import SENSING, Estimator, SensorModel, make_estimator
 from envs.terrain import PUSH_OPTIONS, Push, Terrain
@@ -38,6 +41,7 @@ from envs.trajectory import (
     TIMEOUT,
     StopRun,
     Trajectory,
+    attach_source,
     thinned,
 )
 from envs.vehicles import VEHICLES, vehicle_class
@@ -129,36 +133,67 @@ class _Samples:
         self.flush()
         if self.stride > 1:
             meta = {**meta, "sample_stride": self.stride}
-        N, nw, nbody = len(self.rows), phys._nw, phys._m.nbody
-        t, x, u, phase, diag, sensors, pos, quat, clipped, extra = (
-            list(c) for c in zip(*self.rows)) if N else ([] for _ in range(10))
-        g = np.array(sensors, dtype=float).reshape(N, 4 * nw)
-        slip = np.matmul(phys._slip_matrix, g[:, :, None])[..., 0].reshape(N, nw, 2)
-        keys: list[str] = []
-        for d in diag:
-            for key in d:
-                if key not in keys:
-                    keys.append(key)
-        diagnostics = {key: np.array([float(d.get(key, math.nan)) for d in diag])
-                       for key in keys}
-        channels = {
-            "slip": slip,
-            "contact_force": g[:, 3 * nw:].copy(),
-            "body_pos": np.array(pos, dtype=float).reshape(N, nbody, 3)[:, phys._pose_ids],
-            "body_quat": np.array(quat, dtype=float).reshape(N, nbody, 4)[:, phys._pose_ids],
-            "action_clipped": np.array(clipped, dtype=float),
-        }
-        if N and extra[0] is not None:
-            for k, (name, shape) in enumerate(EXTRA_CHANNELS):
-                if extra[0][k] is not None:
-                    channels[name] = np.array([e[k] for e in extra], dtype=float).reshape(
-                        N, *shape)
-        return Trajectory(
-            system=system.name, backend=backend, t=np.array(t, dtype=float),
-            x=np.array(x, dtype=float).reshape(N, system.n),
-            u=np.array(u, dtype=float).reshape(N, system.m),
-            phase=phase, diagnostics=diagnostics, channels=channels,
-            status=status, reason=reason, n_commands=n_commands, switch_times=[], meta=meta)
+        return _stacked(self.rows, system, backend, phys, status, reason, n_commands, meta)
+
+    def source(self, system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
+               meta: dict) -> Callable[[float], tuple[int, Trajectory]]:
+        """The rollout's ``samples_after(t)`` (``envs.trajectory.SampleSource``): the samples
+        kept so far with a time after ``t``, stacked as :meth:`trajectory` stacks them."""
+
+        def samples_after(t: float) -> tuple[int, Trajectory]:
+            rows = self.rows
+            lo = bisect.bisect_right(rows, t, key=_row_time)
+            return lo, _stacked(rows[lo:], system, backend, phys, RUNNING, "the run goes on",
+                                0, meta)
+        return samples_after
+
+
+def _row_time(row: tuple) -> float:
+    return row[0]
+
+
+def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
+    """The diagnostics of the samples as one column per name (first-seen order), NaN where a
+    sample lacks the name: ``float`` of each value, as a table when every sample has every
+    name (the common case), else name by name."""
+    keys = list(dict.fromkeys(chain.from_iterable(diag)))
+    if not keys:
+        return {}
+    try:
+        values = itemgetter(*keys)
+        table = np.array([values(d) for d in diag], dtype=float).reshape(len(diag), len(keys))
+    except (KeyError, ValueError, TypeError):  # a name missing at some samples
+        return {key: np.array([float(d.get(key, math.nan)) for d in diag]) for key in keys}
+    columns = np.ascontiguousarray(table.T)
+    return {key: columns[j] for j, key in enumerate(keys)}
+
+
+def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
+             status: str, reason: str, n_commands: int, meta: dict) -> Trajectory:
+    """The :class:`~envs.trajectory.Trajectory` of the sample rows of :class:`_Samples`."""
+    N, nw, nbody = len(rows), phys._nw, phys._m.nbody
+    t, x, u, phase, diag, sensors, pos, quat, clipped, extra = (
+        list(c) for c in zip(*rows)) if N else ([] for _ in range(10))
+    g = np.array(sensors, dtype=float).reshape(N, 4 * nw)
+    slip = np.matmul(phys._slip_matrix, g[:, :, None])[..., 0].reshape(N, nw, 2)
+    channels = {
+        "slip": slip,
+        "contact_force": g[:, 3 * nw:].copy(),
+        "body_pos": np.array(pos, dtype=float).reshape(N, nbody, 3)[:, phys._pose_ids],
+        "body_quat": np.array(quat, dtype=float).reshape(N, nbody, 4)[:, phys._pose_ids],
+        "action_clipped": np.array(clipped, dtype=float),
+    }
+    if N and extra[0] is not None:
+        for k, (name, shape) in enumerate(EXTRA_CHANNELS):
+            if extra[0][k] is not None:
+                channels[name] = np.array([e[k] for e in extra], dtype=float).reshape(
+                    N, *shape)
+    return Trajectory(
+        system=system.name, backend=backend, t=np.array(t, dtype=float),
+        x=np.array(x, dtype=float).reshape(N, system.n),
+        u=np.array(u, dtype=float).reshape(N, system.m),
+        phase=phase, diagnostics=_diagnostic_columns(diag), channels=channels,
+        status=status, reason=reason, n_commands=n_commands, switch_times=[], meta=meta)
 
 
 class VehicleEnv:
@@ -296,11 +331,15 @@ class VehicleEnv:
                     wheels=list(self.vehicle.wheels), bodies=list(self.vehicle.pose_bodies),
                     tol=tol, convergence_hold=self.convergence_hold)
         samples = _Samples()
+        if monitor is not None:
+            attach_source(monitor, samples.source(sys, self.backend, phys, meta))
         dt = self.control_timestep
         m = sys.m
         n_sub = self.n_sub_steps
         hold = self.convergence_hold - 1e-12
         set_point = sys.set_point if np.any(sys.set_point) else None  # x - 0 is x, bit for bit
+        set_list = None if set_point is None else set_point.tolist()
+        near = 1e-9 * abs(tol)  # see the convergence check below
         in_domain = sys.in_domain
         isfinite = math.isfinite
         k = 0
@@ -321,8 +360,16 @@ class VehicleEnv:
                     status, reason = LEFT_DOMAIN, (f"state {np.round(x, 4).tolist()} left the "
                                                    f"domain of {sys.name} at t = {t:.3f}")
                     break
-                e = x if set_point is None else x - set_point
-                if math.sqrt(e.dot(e)) <= tol:  # = np.linalg.norm(e), without its overhead
+                # ||x - x_set|| in floats; numpy's dot (which the decision is defined by) may
+                # round its sum differently, so it decides when the two are near the tolerance
+                if set_list is None:
+                    r = math.sqrt(sum([v * v for v in xs]))
+                else:
+                    r = math.sqrt(sum([(v - c) * (v - c) for v, c in zip(xs, set_list)]))
+                if abs(r - tol) <= near:
+                    e = x if set_point is None else x - set_point
+                    r = math.sqrt(e.dot(e))
+                if r <= tol:
                     inside_since = t if inside_since is None else inside_since
                     if t - inside_since >= hold:
                         status, reason = CONVERGED, (f"||x|| <= {tol} held for "

@@ -7,12 +7,16 @@ the static geometry and the scenario), ``sample`` for every sample while the rol
 in every case (``finally``), so a run that fails, raises or is interrupted still leaves a
 finalised, readable file.
 
-Streaming: the states, inputs, the reference point and the phase log are buffered as the run
-goes and sent as columns, then flushed to the file, at least every :data:`FLUSH_EVERY` seconds
-of wall time and at the end. A run killed by any signal leaves a readable ``.rrd`` (without
-its footer) holding the samples up to its last flush; it has no ``/summary`` entity and no
-end event, which only a finished run writes (:func:`is_complete`). The series that need the
-whole run (diagnostics, slip, body poses, the path) are written at the end.
+Streaming: every series of the run (states, inputs, the reference point, diagnostics, slip,
+body poses, the estimate and the push, the phase log, the path so far) is sent as columns
+and flushed to the file at least every :data:`FLUSH_EVERY` seconds of wall time, and the rest
+at the end. The recorder reads the samples from the rollout itself (the rollout's
+``samples_after``, handed over through ``attach``: ``envs.trajectory.attach_source``), so a
+tick costs it a counter and nothing is copied twice. A run killed by any signal leaves a
+readable ``.rrd`` (without its footer) holding every series up to its last flush; it has no
+``/summary`` entity and no end event, which only a finished run writes (:func:`is_complete`).
+The path is logged static: at every flush the path so far (at most :data:`PATH_POINTS`
+points, evenly thinned), at the end the whole path of the trajectory.
 
 Layout (timelines ``sim_time`` and ``step``; ``step`` is the sample index of the trajectory,
 one per control tick on MuJoCo, one per recorded sample on the ideal model):
@@ -50,7 +54,7 @@ import rerun.blueprint as rrb
 
 from envs import Env
 from envs.drift_free import DriftFreeSystem
-from envs.trajectory import CONVERGED, Trajectory
+from envs.trajectory import CONVERGED, SampleSource, Trajectory
 from experiments.run_monitor import CHECK_EVERY
 from experiments.scenarios import Scenario
 from experiments.shapes import Body, Shape, kinematic_bodies, mjcf_bodies, rotate
@@ -60,6 +64,8 @@ __all__ = ["APPLICATION_ID", "FLUSH_EVERY", "Recorder", "blueprint", "is_complet
 APPLICATION_ID = "nhpark"
 FLUSH_EVERY = 2.0
 """Seconds of wall time between two flushes of the streamed series to the file."""
+PATH_POINTS = 4000
+"""Points of the path so far that a flush logs at most (the finished run logs all)."""
 _CHUNK_ROWS = 10_000
 _PLANE = "/top/plane"
 
@@ -156,15 +162,19 @@ class Recorder:
         self.failed: str | None = None
         """Why streaming stopped (a write that failed), else ``None``."""
         self._streaming = False
+        self._source: SampleSource | None = None
+        self._count = 0
+        # without a source (a rollout that does not attach one): the samples as given
         self._bt: list[float] = []
         self._bx: list = []
         self._bu: list = []
-        self._phases: list[tuple[float, int, str]] = []
+        self._bp: list[str] = []
         self._last_phase: str | None = None
-        self._step = 0
-        self._streamed_until = -math.inf
+        self._sent = 0  # samples sent
+        self._streamed_until = -math.inf  # time of the last sample sent
+        self._names: dict[str, list[str]] = {}  # series names logged, by entity
+        self._path: list[np.ndarray] = []  # reference-point positions sent
         self._last_flush = 0.0
-        self._k0 = 0
 
     # -- lifecycle ----------------------------------------------------------------------
     def begin(self, env: Env, scenario: Scenario) -> None:
@@ -177,61 +187,84 @@ class Recorder:
         self._last_flush = time.perf_counter()
 
     # -- streaming ------------------------------------------------------------------------
+    def attach(self, source: SampleSource) -> None:
+        """Take the rollout's ``samples_after`` (``envs.trajectory.SampleSource``): the
+        flushes read every channel of the samples from it."""
+        self._source = source
+
     def stream(self, t: float, x, u, phase: str) -> None:
-        """One sample of the running rollout, ``x`` and ``u`` as the rollout keeps them
-        (fresh per sample: buffered by reference, copied into columns at the flush). Every
-        :data:`CHECK_EVERY` samples, a flush if :data:`FLUSH_EVERY` seconds have passed."""
+        """One sample of the running rollout (the rollout's monitor). With a source
+        (:meth:`attach`) only counted; else ``t, x, u, phase`` are kept by reference (fresh per
+        sample). Every :data:`CHECK_EVERY` samples, a flush if :data:`FLUSH_EVERY` seconds have
+        passed."""
         if not self._streaming:
             return
-        bt = self._bt
-        bt.append(t)
-        self._bx.append(x)
-        self._bu.append(u)
-        if phase != self._last_phase:
-            text = (f"phase {phase!s}" if self._last_phase is None
-                    else f"phase {self._last_phase} -> {phase}")
-            self._phases.append((t, self._step + len(bt) - 1, text))
-            self._last_phase = phase
-        if not len(bt) % CHECK_EVERY:
+        if self._source is None:
+            self._bt.append(t)
+            self._bx.append(x)
+            self._bu.append(u)
+            self._bp.append(phase)
+        self._count += 1
+        if not self._count % CHECK_EVERY:
             now = time.perf_counter()
             if now - self._last_flush >= FLUSH_EVERY:
                 self._last_flush = now
-                self._send_buffer(flush=True)
+                self._stream_new(flush=True)
 
-    def _send_buffer(self, flush: bool) -> None:
-        """The buffered samples as columns; a failed write stops streaming (``failed``)."""
-        if not self._bt and not self._phases:
-            return
+    __call__ = stream
+
+    def _new_samples(self) -> tuple[int, Trajectory]:
+        """The samples after the last one sent: from the source, else from what ``stream``
+        kept (states, inputs and phases only)."""
+        if self._source is not None:
+            return self._source(self._streamed_until)
+        system, n = self._system, len(self._bt)
+        traj = Trajectory(
+            system=system.name, backend=self._env.backend, t=np.array(self._bt, dtype=float),
+            x=np.array(self._bx, dtype=float).reshape(n, system.n),
+            u=np.array(self._bu, dtype=float).reshape(n, system.m), phase=list(self._bp),
+            diagnostics={}, channels={}, status="running", reason="the run goes on")
+        self._bt, self._bx, self._bu, self._bp = [], [], [], []
+        return self._sent, traj
+
+    def _stream_new(self, flush: bool) -> None:
+        """Send the new samples, and the path so far; a failed write stops streaming
+        (``failed``)."""
         try:
-            n = len(self._bt)
-            if n:
-                t = np.array(self._bt)
-                steps = np.arange(self._step, self._step + n)
-                times = [rr.TimeColumn("sim_time", duration=t),
-                         rr.TimeColumn("step", sequence=steps)]
-                system = self._system
-                x = np.array(self._bx, dtype=float).reshape(n, system.n)
-                self._scalars("/states", x, times)
-                self._scalars("/inputs", np.array(self._bu, dtype=float).reshape(n, system.m),
-                              times)
-                self._log_reference(x, t, steps)
-            if self._phases:
-                pt, ps, texts = zip(*self._phases)
-                self._rec.send_columns(
-                    "/phase", indexes=[rr.TimeColumn("sim_time", duration=list(pt)),
-                                       rr.TimeColumn("step", sequence=list(ps))],
-                    columns=rr.TextLog.columns(text=list(texts), level=["INFO"] * len(texts)))
+            k0, traj = self._new_samples()
+            if len(traj):
+                self._send(traj, k0)
+                self._log_path_so_far(traj)
             if flush:
                 self._rec.flush()
         except Exception as exc:  # noqa: BLE001 - a full disk, a closed sink: stop streaming
             self._streaming = False
             text = (getattr(exc, "strerror", None) or str(exc)).strip()
             self.failed = f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}"
-        finally:
-            if self._bt:
-                self._streamed_until = self._bt[-1]
-            self._step += len(self._bt)
-            self._bt, self._bx, self._bu, self._phases = [], [], [], []
+
+    def _send(self, traj: Trajectory, k0: int) -> None:
+        """Every series of the samples of ``traj`` (sample j is step ``k0 + j``), in chunks of
+        ``chunk_rows``, with their phase log entries."""
+        n = len(traj)
+        if not n:
+            return
+        for group, names in _diagnostic_groups(traj).items():
+            self._series_names(f"/{group}", names)
+        if "slip" in traj.channels:
+            wheels = traj.meta.get("wheels") or [f"wheel{k}" for k in
+                                                 range(np.shape(traj.channels["slip"])[1])]
+            self._series_names("/slip", list(wheels))
+        for lo in range(0, n, self.chunk_rows):
+            self._log_chunk(traj, lo, min(n, lo + self.chunk_rows), k0)
+        self._log_phases(traj, k0)
+        self._sent = k0 + n
+        self._streamed_until = float(traj.t[-1])
+
+    def _series_names(self, entity: str, names: list[str]) -> None:
+        """The names of a series' components, logged (static) when they are new."""
+        if names and self._names.get(entity) != names:
+            self._rec.log(entity, rr.SeriesLines(names=names), static=True)
+            self._names[entity] = names
 
     def _open(self) -> None:
         """Open the file; log the blueprint, the static geometry and the scenario."""
@@ -323,7 +356,8 @@ class Recorder:
         self._open()
         rec = self._rec
         try:
-            self._send_buffer(flush=False)
+            if self._streaming:  # the run raised before log_run: what the rollout kept
+                self._stream_new(flush=False)
             self._streaming = False
             if not self._logged:
                 status = trajectory.status if trajectory is not None else "error"
@@ -337,31 +371,22 @@ class Recorder:
 
     # -- the run ------------------------------------------------------------------------
     def log_run(self, trajectory: Trajectory, summary: dict) -> None:
-        """Log the run's time series in columns, the path once, the phase log, the end and
-        the summary (the run's JSON summary, ``runner.Result.summary()``)."""
+        """Log the samples not streamed yet, the whole path, the end and the summary (the
+        run's JSON summary, ``runner.Result.summary()``)."""
         assert self._env is not None, "begin() first"
         self._open()
-        self._send_buffer(flush=False)
         self._streaming = False
         if self.failed:
             raise OSError(f"streaming the recording failed: {self.failed}")
         rec, system, traj = self._rec, self._system, trajectory
         self._logged = True
         n = len(traj)
-        # the samples streamed while the run went (all of them but a last one, usually)
-        self._k0 = int(np.searchsorted(traj.t, self._streamed_until, side="right")) if n else 0
-        for group, names in _diagnostic_groups(traj).items():
-            if names:
-                rec.log(f"/{group}", rr.SeriesLines(names=names), static=True)
-        if "slip" in traj.channels:
-            wheels = traj.meta.get("wheels") or [f"wheel{k}" for k in
-                                                 range(np.shape(traj.channels["slip"])[1])]
-            rec.log("/slip", rr.SeriesLines(names=list(wheels)), static=True)
+        # the samples streamed while the run went (all of them but the last ones, usually)
+        k0 = int(np.searchsorted(traj.t, self._streamed_until, side="right")) if n else 0
+        if k0 < n:
+            self._send(_slice(traj, k0, n), k0)
         if n:
-            for lo in range(0, n, self.chunk_rows):
-                self._log_chunk(traj, lo, min(n, lo + self.chunk_rows))
-            self._log_path(traj, system)
-            self._log_phases(traj)
+            self._log_path(traj.x, traj.channels.get("estimate"))
         level = rr.TextLogLevel.INFO if traj.status == CONVERGED else rr.TextLogLevel.WARN
         end_time = [float(traj.t[-1])] if n else [0.0]
         rec.send_columns(
@@ -374,24 +399,22 @@ class Recorder:
         rec.log("/summary", rr.TextDocument(_summary_markdown(summary),
                                             media_type=rr.MediaType.MARKDOWN), static=True)
 
-    def _times(self, traj: Trajectory, lo: int, hi: int) -> list[rr.TimeColumn]:
+    def _times(self, traj: Trajectory, lo: int, hi: int, k0: int = 0) -> list[rr.TimeColumn]:
         return [rr.TimeColumn("sim_time", duration=traj.t[lo:hi]),
-                rr.TimeColumn("step", sequence=np.arange(lo, hi))]
+                rr.TimeColumn("step", sequence=np.arange(k0 + lo, k0 + hi))]
 
     def _scalars(self, path: str, values: np.ndarray, times: list[rr.TimeColumn]) -> None:
         """Rows of ``values`` (N, k): one row per sample, k series."""
         self._rec.send_columns(path, indexes=times,
                                columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
 
-    def _log_chunk(self, traj: Trajectory, lo: int, hi: int) -> None:
+    def _log_chunk(self, traj: Trajectory, lo: int, hi: int, k0: int) -> None:
+        """Rows ``lo:hi`` of ``traj`` (steps ``k0 + lo`` on) of every series."""
         rec = self._rec
-        times = self._times(traj, lo, hi)
-        s = max(lo, self._k0)  # rows before k0 were streamed
-        if s < hi:
-            st = self._times(traj, s, hi)
-            self._scalars("/states", traj.x[s:hi], st)
-            self._scalars("/inputs", traj.u[s:hi], st)
-            self._log_reference(traj.x[s:hi], traj.t[s:hi], np.arange(s, hi))
+        times = self._times(traj, lo, hi, k0)
+        self._scalars("/states", traj.x[lo:hi], times)
+        self._scalars("/inputs", traj.u[lo:hi], times)
+        self._log_reference(traj.x[lo:hi], traj.t[lo:hi], np.arange(k0 + lo, k0 + hi))
         for group, names in _diagnostic_groups(traj).items():
             if names:
                 values = np.column_stack([traj.diagnostics[n][lo:hi] for n in names])
@@ -403,7 +426,7 @@ class Recorder:
             self._scalars("/push", traj.channels["push_force"][lo:hi], times)
         position = list(self._system.reference_point.position[:2])
         if len(position) == 2:
-            self._log_estimate(traj, lo, hi, position)
+            self._log_estimate(traj, lo, hi, k0, position)
         sub = _slice(traj, lo, hi)
         for body in self._bodies:
             pos, quat = body.pose(sub)
@@ -411,7 +434,7 @@ class Recorder:
             if not ok.all():  # a NaN pose would poison the view; the state series keeps it
                 pos, quat = pos[ok], quat[ok]
                 times_ok = [rr.TimeColumn("sim_time", duration=traj.t[lo:hi][ok]),
-                            rr.TimeColumn("step", sequence=np.arange(lo, hi)[ok])]
+                            rr.TimeColumn("step", sequence=np.arange(k0 + lo, k0 + hi)[ok])]
             else:
                 times_ok = times
             rec.send_columns(f"/world/vehicle/{body.name}", indexes=times_ok,
@@ -436,31 +459,49 @@ class Recorder:
                                                 vectors=0.3 * np.column_stack([np.cos(th),
                                                                                np.sin(th)])))
 
-    def _log_estimate(self, traj: Trajectory, lo: int, hi: int, position: list[int]) -> None:
+    def _log_estimate(self, traj: Trajectory, lo: int, hi: int, k0: int,
+                      position: list[int]) -> None:
         """The estimated reference point the controller saw (``envs.sensing``) next to the
         true one, and the 2-sigma ellipse of its position covariance every 0.1 s."""
         if "estimate" not in traj.channels:
             return
         rec = self._rec
         q = traj.channels["estimate"][lo:hi][:, position]
-        rec.send_columns(f"{_PLANE}/estimate", indexes=self._times(traj, lo, hi),
+        rec.send_columns(f"{_PLANE}/estimate", indexes=self._times(traj, lo, hi, k0),
                          columns=rr.Points2D.columns(positions=q))
         cov = traj.channels["estimate_covariance"]
         every = max(1, int(round(0.1 / max(float(traj.meta.get("control_timestep", 0.01)),
                                             1e-9))))
-        for k in range(lo + (-lo) % every, hi, every):
+        for k in range(lo + (-(k0 + lo)) % every, hi, every):
             rec.set_time("sim_time", duration=float(traj.t[k]))
-            rec.set_time("step", sequence=k)
+            rec.set_time("step", sequence=k0 + k)
             rec.log(f"{_PLANE}/estimate_ellipse",
                     rr.LineStrips2D([ellipse(traj.channels["estimate"][k, position],
                                              cov[k, :2, :2])], colors=[(60, 200, 230)],
                                     radii=0.003))
 
-    def _log_path(self, traj: Trajectory, system: DriftFreeSystem) -> None:
-        ref = system.reference_point
+    def _log_path_so_far(self, traj: Trajectory) -> None:
+        """The path up to the last sample of ``traj`` (the samples after those sent before),
+        at most :data:`PATH_POINTS` points."""
+        ref = self._system.reference_point
         if not ref.position:
             return
-        p = traj.x[:, list(ref.position[:3])]
+        estimate = traj.channels.get("estimate")
+        self._path.append(traj.x if estimate is None else np.hstack([traj.x, estimate]))
+        rows = np.concatenate(self._path) if len(self._path) > 1 else self._path[0]
+        if len(rows) > PATH_POINTS:  # evenly thinned, the last row kept: bounded memory
+            rows = rows[np.unique(np.linspace(0, len(rows) - 1, PATH_POINTS).astype(int))]
+        self._path = [rows]
+        n = self._system.n
+        self._log_path(rows[:, :n], None if estimate is None else rows[:, n:])
+
+    def _log_path(self, x: np.ndarray, estimate: np.ndarray | None) -> None:
+        """The path of the reference point through the states ``x`` (static), the estimated
+        path (rows of ``estimate``) and the start."""
+        ref = self._system.reference_point
+        if not ref.position:
+            return
+        p = x[:, list(ref.position[:3])]
         p = p[np.all(np.isfinite(p), axis=1)]
         if len(p) < 2:
             return
@@ -471,25 +512,29 @@ class Recorder:
         if p.shape[1] >= 2:
             self._rec.log(f"{_PLANE}/path", rr.LineStrips2D([p[:, :2]], colors=[(250, 200, 40)],
                                                        radii=0.008), static=True)
-            if "estimate" in traj.channels:
-                q = traj.channels["estimate"][:, list(ref.position[:2])]
+            if estimate is not None:
+                q = estimate[:, list(ref.position[:2])]
                 self._rec.log(f"{_PLANE}/estimate_path",
                               rr.LineStrips2D([q], colors=[(60, 200, 230)], radii=0.005),
                               static=True)
             self._rec.log(f"{_PLANE}/start", rr.Points2D([p[0, :2]], radii=0.03,
                                                     colors=[(220, 60, 60)]), static=True)
 
-    def _log_phases(self, traj: Trajectory) -> None:
-        ks = [0] + [k for k in range(1, len(traj)) if traj.phase[k] != traj.phase[k - 1]]
-        ks = [k for k in ks if k >= self._k0]  # the streamed ones are in the file
+    def _log_phases(self, traj: Trajectory, k0: int) -> None:
+        """A phase log entry at the first sample of the run and at every change of phase
+        among the samples of ``traj`` (sample j is step ``k0 + j``)."""
+        phase, last = traj.phase, self._last_phase
+        ks = [k for k in range(len(phase)) if phase[k] != (phase[k - 1] if k else last)
+              or (k == 0 and last is None)]
         if not ks:
             return
-        texts = [f"phase {traj.phase[0]!s}" if k == 0 else
-                 f"phase {traj.phase[k - 1]} -> {traj.phase[k]}" for k in ks]
+        texts = [f"phase {phase[k]!s}" if k == 0 and last is None else
+                 f"phase {phase[k - 1] if k else last} -> {phase[k]}" for k in ks]
+        self._last_phase = phase[-1]
         self._rec.send_columns(
             "/phase",
             indexes=[rr.TimeColumn("sim_time", duration=traj.t[ks]),
-                     rr.TimeColumn("step", sequence=np.array(ks))],
+                     rr.TimeColumn("step", sequence=np.array(ks) + k0)],
             columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(ks)),
         )
 

@@ -18,7 +18,7 @@ from typing import IO, Callable
 
 import numpy as np
 
-from envs.trajectory import WALL_LIMIT, StopRun
+from envs.trajectory import WALL_LIMIT, StopRun, attach_source
 
 __all__ = ["CHECK_EVERY", "RunMonitor"]
 
@@ -36,7 +36,7 @@ class RunMonitor:
         progress_after, progress_every: seconds before the first line and between lines.
         stream: where progress goes (default ``sys.stderr``).
         sink: called with every sample ``(t, x, u, phase)`` after the checks (the
-            streaming recorder's ``stream``).
+            streaming recorder), and handed the rollout's sample source (:meth:`attach`).
     """
 
     def __init__(self, set_point: np.ndarray, max_wall: float | None = None,
@@ -64,6 +64,12 @@ class RunMonitor:
             self._check(t, x, phase)  # before the sample is streamed: a stop drops it
         if self.sink is not None:
             self.sink(t, x, u, phase)
+
+    def attach(self, source: Callable) -> None:
+        """Hand the rollout's sample source (``envs.trajectory.attach_source``) on to the
+        sink, if it takes one (the streaming recorder)."""
+        if self.sink is not None:
+            attach_source(self.sink, source)
 
     def _check(self, t: float, x: np.ndarray, phase: str) -> None:
         now = time.perf_counter()

@@ -323,9 +323,9 @@ def run(
             watch = monitor
             if recorder is not None and not failed:  # stream the samples as they come
                 if monitor is None:
-                    watch = recorder.stream
+                    watch = recorder
                 else:
-                    monitor.sink = recorder.stream
+                    monitor.sink = recorder
             extra = {} if watch is None else {"monitor": watch}
             try:
                 traj = env.rollout(controller, x0, scenario.t_final, tol=scenario.tol, **extra)
