@@ -282,18 +282,30 @@ def test_a_broken_vulkan_driver_in_snapshot_is_one_line(tmp_path, monkeypatch, c
     assert "mesa-vulkan-drivers" in err
 
 
+def _temporal_entities(path) -> set[str]:
+    from rerun.chunk import RrdReader
+
+    return {c.entity_path for c in RrdReader(str(path)).stream() if not c.is_static}
+
+
 @pytest.mark.slow
-def test_a_sigkilled_recorded_run_leaves_a_readable_partial_recording(tmp_path):
-    """The run streams its samples: killed without warning 5 s in, its file reads back with
-    every sample up to the progress line of 3 s (two flushes before the kill), in order, and
-    tells that it is incomplete (no summary)."""
-    from exp_helpers import read_entity
+@pytest.mark.parametrize("run", [
+    ("--system", "unicycle", "--controller", "time-varying"),
+    ("--system", "fwd_car", "--controller", "guiding-parallel", "--env", "mujoco",
+     "--tol", "1e-9"),
+], ids=["kinematic", "mujoco"])
+def test_a_sigkilled_recorded_run_leaves_a_readable_partial_recording(tmp_path, run):
+    """The run streams every series: killed without warning 5 s in, its file reads back with
+    every sample up to the progress line of 3 s (two flushes before the kill), in order, with
+    every channel a finished recording of the same run has (diagnostics, slip, body poses,
+    the reference point, the path, the phase log) over the same samples as the states, and
+    tells that it is incomplete (no summary, no end event)."""
+    from exp_helpers import read_entity, static_entities
 
     from experiments.recording import is_complete
 
     path = tmp_path / "killed.rrd"
-    proc = _nhpark("run", "--system", "unicycle", "--controller", "time-varying",
-                   "--t-final", "1e9", "--record", str(path))
+    proc = _nhpark("run", *run, "--t-final", "1e9", "--record", str(path))
     progress: dict[int, float] = {}
     for line in proc.stderr:
         if line.startswith("nhpark: t = "):
@@ -312,6 +324,27 @@ def test_a_sigkilled_recorded_run_leaves_a_readable_partial_recording(tmp_path):
     assert t[-1] <= max(progress.values()) + 1.0
     assert np.all(np.isfinite(np.array(rows, dtype=float)))
     assert not is_complete(path)
+
+    finished = tmp_path / "finished.rrd"
+    done = _nhpark("run", *run, "--t-final", "0.5", "--record", str(finished), "--quiet")
+    done.communicate(timeout=120)
+    assert done.returncode == 0 and is_complete(finished)
+    temporal = _temporal_entities(finished) - {"/events"}
+    assert {"/states", "/inputs", "/guiding", "/phase", "/world/vehicle/chassis",
+            "/top/plane/reference_point"} <= temporal
+    if "mujoco" in run:
+        assert "/slip" in temporal and "/world/vehicle/front_left_wheel" in temporal
+    assert _temporal_entities(path) == temporal
+    assert static_entities(path) >= static_entities(finished) - {"/summary"}
+    assert {"/world/path", "/top/plane/path"} <= static_entities(path)
+    for entity, component in [("/inputs", "Scalars:scalars"), ("/guiding", "Scalars:scalars"),
+                              ("/slip", "Scalars:scalars"),
+                              ("/world/vehicle/chassis", "Transform3D:translation")]:
+        if entity in temporal:
+            _, steps, values = read_entity(path, entity, component)
+            assert list(steps) == list(step), entity  # flushed together with the states
+    _, phase_steps, _ = read_entity(path, "/phase", "TextLog:text")
+    assert phase_steps[0] == 0
 
 
 def test_a_long_physics_run_keeps_a_bounded_number_of_samples(monkeypatch):
