@@ -340,7 +340,7 @@ class VehicleEnv:
         set_point = sys.set_point if np.any(sys.set_point) else None  # x - 0 is x, bit for bit
         set_list = None if set_point is None else set_point.tolist()
         near = 1e-9 * abs(tol)  # see the convergence check below
-        in_domain = sys.in_domain
+        in_domain = sys.in_domain if sys.domain else None  # None: the model holds on R^n
         isfinite = math.isfinite
         k = 0
         n_commands = 0
@@ -356,7 +356,7 @@ class VehicleEnv:
                 if not all(map(isfinite, xs)):
                     status, reason = NAN, f"measured state {x.tolist()} is not finite at t = {t:.3f}"
                     break
-                if not in_domain(xs):
+                if in_domain is not None and not in_domain(xs):
                     status, reason = LEFT_DOMAIN, (f"state {np.round(x, 4).tolist()} left the "
                                                    f"domain of {sys.name} at t = {t:.3f}")
                     break

@@ -7,6 +7,12 @@ is the least disturbed by other processes on a shared machine (the median ratio 
 too). The recorded time includes opening the file, the static geometry, the columnar series
 and finalising the file.
 
+The recorder's cost in main-thread CPU time (``time.thread_time``, which other processes on
+the machine do not inflate as they do wall time) is printed per tick two ways: the median
+CPU time of the recorded runs minus that of the plain runs (everything the recorder adds to
+the run's own thread, per-sample calls included), and the CPU time inside its calls
+(``begin``, the flushes, ``log_run``, ``close``), per tick.
+
 By default the car plays a fixed parking-like manoeuvre (forward, steer, back, steer, with a
 phase change at every segment), so that every repeat simulates the whole ``t_final`` whatever
 the state of the feedback controllers; ``--controller NAME`` times a registered controller
@@ -53,6 +59,32 @@ class Manoeuvre:
                        until=float(k + 1))
 
 
+class _CpuRecorder(Recorder):
+    """A :class:`Recorder` that adds up the main-thread CPU time of its calls other than the
+    per-sample count (``begin``, the flushes, ``log_run``, ``close``)."""
+
+    cpu_seconds = 0.0
+
+    def begin(self, *args, **kwargs):
+        return self._timed(super().begin, *args, **kwargs)
+
+    def _stream_new(self, *args, **kwargs):
+        return self._timed(super()._stream_new, *args, **kwargs)
+
+    def log_run(self, *args, **kwargs):
+        return self._timed(super().log_run, *args, **kwargs)
+
+    def close(self, *args, **kwargs):
+        return self._timed(super().close, *args, **kwargs)
+
+    def _timed(self, call, *args, **kwargs):
+        start = time.thread_time()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            self.cpu_seconds += time.thread_time() - start
+
+
 def _build(scenario: scenarios.Scenario, controller: str):
     if controller == PATTERN:
         import envs
@@ -72,21 +104,27 @@ def measure(t_final: float = 30.0, repeats: int = 7, controller: str = PATTERN) 
         scenario = replace(scenario, controller=PATTERN, params={}, tol=1e-9)
     controller_name = controller
     plain, recorded, samples = [], [], 0
+    plain_cpu, recorded_cpu, calls_cpu = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
             env, controller = _build(scenario, controller_name)
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.thread_time()
             result = runner.run(env, controller, scenario)
             plain.append(time.perf_counter() - start)
+            plain_cpu.append(time.thread_time() - cpu)
             samples = len(result.trajectory)
 
             env, controller = _build(scenario, controller_name)
             path = Path(tmp) / f"run{k}.rrd"
-            start = time.perf_counter()
-            runner.run(env, controller, scenario, recorder=Recorder(path))
+            recorder = _CpuRecorder(path)
+            start, cpu = time.perf_counter(), time.thread_time()
+            runner.run(env, controller, scenario, recorder=recorder)
             recorded.append(time.perf_counter() - start)
+            recorded_cpu.append(time.thread_time() - cpu)
+            calls_cpu.append(recorder.cpu_seconds)
             size = path.stat().st_size
     base, rec = min(plain), min(recorded)
+    per_tick = 1e6 / max(samples, 1)
     return {
         "system": scenario.system,
         "controller": scenario.controller,
@@ -98,6 +136,10 @@ def measure(t_final: float = 30.0, repeats: int = 7, controller: str = PATTERN) 
         "ratio": rec / base,
         "median_ratio": statistics.median(recorded) / statistics.median(plain),
         "recording_overhead_us_per_step": 1e6 * (rec - base) / max(samples, 1),
+        "recorder_cpu_us_per_tick": per_tick * (statistics.median(recorded_cpu)
+                                                - statistics.median(plain_cpu)),
+        "recorder_calls_cpu_us_per_tick": [round(per_tick * c, 2) for c in calls_cpu],
+        "recorder_calls_cpu_median_us_per_tick": per_tick * statistics.median(calls_cpu),
         "rrd_bytes": size,
         "target_ratio": TARGET_RATIO,
     }
@@ -124,6 +166,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"  ratio              {out['ratio']:.3f}  (target <= {TARGET_RATIO}); "
               f"{out['recording_overhead_us_per_step']:.1f} us per step; "
               f"median ratio {out['median_ratio']:.3f}")
+        print(f"  recorder CPU       {out['recorder_cpu_us_per_tick']:.1f} us per tick "
+              f"(main thread, recorded minus plain, medians); inside its calls "
+              f"{out['recorder_calls_cpu_median_us_per_tick']:.1f} us per tick (median; "
+              f"{min(out['recorder_calls_cpu_us_per_tick']):.1f}-"
+              f"{max(out['recorder_calls_cpu_us_per_tick']):.1f})")
     return 0 if out["ratio"] <= TARGET_RATIO else 1
 
 

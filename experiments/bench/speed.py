@@ -117,7 +117,10 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
     its inputs (the plain dm_control loop is ``experiments/bench/env_overhead.py``). A ratio is a run's time over the mean of its two neighbouring bare blocks
     (so that a change of the machine's load between repetitions cancels) and the reported
     ratio is the median over the repetitions; the speeds are from the fastest repetition.
-    The metrics (``runner.measure``) and the recorder alone are timed on the reference run.
+    The metrics (``runner.measure``) and the recorder alone are timed on the reference run;
+    ``per_tick_us`` splits a tick of the recorded run into physics, the rollout's own loop,
+    controller, recorder and metrics (:func:`_per_tick`), and ``floor_over_bare`` is the
+    ratio those imply for a controller that cost nothing (the testbed's floor).
 
     ``make_env(name)`` builds the environment (default ``envs.make(name, "mujoco")``).
     """
@@ -183,6 +186,7 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
     cpu: dict[str, list[float]] = {k: [] for k in ("bare", *kinds)}
     ratio: dict[str, list[float]] = {k: [] for k in kinds}
     cpu_ratio: dict[str, list[float]] = {k: [] for k in kinds}
+    bare_around: dict[str, list[float]] = {k: [] for k in kinds}  # mean of the two neighbours
     try:
         for _ in range(repeats):
             before = bare()
@@ -196,6 +200,7 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
                 wall["bare"].append(after[0])
                 cpu["bare"].append(after[1])
                 ratio[name].append(w / (0.5 * (before[0] + after[0])))
+                bare_around[name].append(0.5 * (before[0] + after[0]))
                 cpu_ratio[name].append(c / (0.5 * (before[1] + after[1])))
                 before = after
         metrics_s = min(_timed_call(lambda: runner.measure(traj, env.system, scenario.tol))[0]
@@ -214,6 +219,9 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
     med = {k: statistics.median(v) for k, v in ratio.items()}
     med_cpu = {k: statistics.median(v) for k, v in cpu_ratio.items()}
     per_tick = 1e6 / ticks
+    controller_us = timed_controller.seconds * 1e6 / max(timed_controller.calls, 1)
+    breakdown = _per_tick(wall, bare_around, ticks, controller_us, metrics_s * per_tick,
+                          recorder_s * per_tick)
     return {
         "vehicle": vehicle,
         "controller": scenario.controller,
@@ -237,13 +245,35 @@ def speed_figures(vehicle: str, horizon: float = 30.0, repeats: int = 5,
         "cpu_rollout_over_bare": med_cpu["closed"],
         "cpu_testbed_over_bare": med_cpu["replay_recorded"],
         "bare_us_per_tick": best["bare"] * per_tick,
-        "controller_us_per_tick": timed_controller.seconds * 1e6 / max(timed_controller.calls, 1),
+        "controller_us_per_tick": controller_us,
         "metrics_us_per_tick": metrics_s * per_tick,
         "recorder_us_per_tick": recorder_s * per_tick,
+        "per_tick_us": breakdown,
+        "floor_over_bare": 1.0 + (breakdown["env_loop"] + breakdown["recorder"]
+                                  + breakdown["metrics"]) / breakdown["physics"],
         "rrd_bytes": rrd_bytes,
         "ratios": {k: [round(v, 4) for v in vals] for k, vals in ratio.items()},
         "wall_times_s": {k: [round(v, 5) for v in vals] for k, vals in wall.items()},
     }
+
+
+def _per_tick(wall: dict[str, list[float]], bare_around: dict[str, list[float]], ticks: int,
+              controller_us: float, metrics_us: float, recorder_us: float) -> dict[str, float]:
+    """Where a tick of the recorded closed loop goes [µs]: ``physics`` (bare ``mj_step``, the
+    median of the bare blocks), ``env_loop`` (the rollout's own work: the median over the
+    repetitions of the rollout minus its neighbouring bare blocks, minus the controller),
+    ``controller``, ``recorder`` and ``metrics`` (each timed on its own), and ``other``
+    (the recorded run's remainder: the runner and what the timings alone miss, such as the
+    caches the controller and the recorder take from the physics)."""
+    per = 1e6 / ticks
+    physics = statistics.median(wall["bare"]) * per
+    rollout = statistics.median(w - b for w, b in zip(wall["closed"], bare_around["closed"]))
+    recorded = statistics.median(w - b for w, b in zip(wall["recorded"],
+                                                       bare_around["recorded"]))
+    env_loop = rollout * per - controller_us
+    other = recorded * per - env_loop - controller_us - recorder_us - metrics_us
+    return {"physics": physics, "env_loop": env_loop, "controller": controller_us,
+            "recorder": recorder_us, "metrics": metrics_us, "other": other}
 
 
 class _TimedController:

@@ -165,6 +165,16 @@ def format_speed(results: dict) -> str:
         lines.append(f"| {v} | {s['bare_us_per_tick']:.1f} | {s['controller_us_per_tick']:.1f} | "
                      f"{s['metrics_us_per_tick']:.1f} | {s['recorder_us_per_tick']:.1f} | "
                      f"{s['rrd_bytes'] / 1e6:.2f} | {'yes' if s['bare_replays_run'] else 'NO'} |")
+    speeds = [(v, s) for v, s in results.get("speed", {}).items() if "per_tick_us" in s]
+    if speeds:
+        lines += ["", "| vehicle | per tick [µs]: physics | env loop | controller | recorder | "
+                      "metrics | other | floor / bare (free controller) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for v, s in speeds:
+            b = s["per_tick_us"]
+            lines.append(f"| {v} | {b['physics']:.1f} | {b['env_loop']:.1f} | "
+                         f"{b['controller']:.1f} | {b['recorder']:.1f} | {b['metrics']:.1f} | "
+                         f"{b['other']:.1f} | {s['floor_over_bare']:.2f} |")
     costs = results.get("controller_cost", [])
     if costs:
         lines += ["", "| vehicle | thesis controller | calls | median µs/call | p90 µs/call | "
