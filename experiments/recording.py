@@ -2,8 +2,9 @@
 
 A :class:`Recorder` owns one ``rr.RecordingStream`` (fresh recording id, no viewer, saved to
 a file). The runner calls ``begin`` before the rollout (the file is opened with the blueprint,
-the static geometry and the scenario), ``sample`` for every sample while the rollout runs
-(through its monitor, ``experiments.run_monitor``), ``log_run`` with the result and ``close``
+the static geometry and the scenario), hands it to the rollout as its monitor (or as the sink
+of ``experiments.run_monitor``), which calls it for every sample and ``attach``-es its sample
+store to it, then calls ``log_run`` with the result and ``close``
 in every case (``finally``), so a run that fails, raises or is interrupted still leaves a
 finalised, readable file.
 
@@ -23,7 +24,8 @@ one per control tick on MuJoCo, one per recorded sample on the ideal model):
 
 - ``/world`` — 3D scene, z up: ``/world/vehicle/<body>`` poses per step with their shapes as
   static children (from the MJCF geoms of a physics run, simple shapes on the ideal model),
-  ``/world/path`` (the whole path, logged once), ``/world/target`` (the set point).
+  ``/world/path`` (static: the path so far at every flush, the whole path at the end),
+  ``/world/target`` (the set point).
 - ``/top`` — the same path seen from above in 2D, with the reference point and heading per step.
 - ``/states``, ``/inputs``: one row per sample holding the whole vector, one named series per
   component; ``/guiding`` (the diagnostics named ``V…``: guiding functions or the Lyapunov
@@ -179,7 +181,7 @@ class Recorder:
     # -- lifecycle ----------------------------------------------------------------------
     def begin(self, env: Env, scenario: Scenario) -> None:
         """Take the run's env and scenario and open the file (blueprint, static geometry,
-        scenario); ``sample`` streams from then on."""
+        scenario); the rollout streams into it from then on (:meth:`stream`, :meth:`attach`)."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._env, self._scenario = env, scenario
         self._open()
