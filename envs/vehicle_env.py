@@ -12,7 +12,7 @@ from __future__ import annotations
 import bisect
 import math
 from itertools import chain
-from operator import itemgetter
+from operator import itemgetter, mul, sub
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -363,9 +363,10 @@ class VehicleEnv:
                 # ||x - x_set|| in floats; numpy's dot (which the decision is defined by) may
                 # round its sum differently, so it decides when the two are near the tolerance
                 if set_list is None:
-                    r = math.sqrt(sum([v * v for v in xs]))
+                    r = math.sqrt(sum(map(mul, xs, xs)))
                 else:
-                    r = math.sqrt(sum([(v - c) * (v - c) for v, c in zip(xs, set_list)]))
+                    e = list(map(sub, xs, set_list))
+                    r = math.sqrt(sum(map(mul, e, e)))
                 if abs(r - tol) <= near:
                     e = x if set_point is None else x - set_point
                     r = math.sqrt(e.dot(e))
