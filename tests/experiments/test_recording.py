@@ -231,3 +231,41 @@ def test_snapshot_renders_a_picture_in_the_headless_viewer(tmp_path):
     # not blank: many colours and real contrast (a blank viewer is one flat colour)
     assert img.std() > 10
     assert len(np.unique(img.reshape(-1, 3)[::97], axis=0)) > 50
+
+
+@pytest.mark.slow
+def test_a_run_flushed_many_times_reads_back_as_one_flushed_at_the_end(tmp_path, monkeypatch):
+    """With a flush at every look at the clock (every CHECK_EVERY samples), every series of a
+    physics run streams in pieces: the file holds the same rows (states, inputs, guiding
+    functions, slip, body poses) in order as the trajectory, one phase entry per change, and
+    the whole path at the end."""
+    from experiments import recording
+
+    monkeypatch.setattr(recording, "FLUSH_EVERY", 0.0)
+    path = tmp_path / "flushed.rrd"
+    scenario = scenarios.resolve("fwd_car", "parallel", backend="mujoco", t_final=2.0)
+    result = runner.execute(scenario, record=path)
+    traj = result.trajectory
+    assert len(traj) > 3 * recording.CHECK_EVERY
+    _check_series_match(path, result)
+    _check_phase_log(path, traj)
+    guiding = [k for k in traj.diagnostics if k.startswith("V")]
+    _, step, rows = read_entity(path, "/guiding", SCALAR)
+    assert list(step) == list(range(len(traj)))
+    np.testing.assert_array_equal(np.array(rows),
+                                  np.column_stack([traj.diagnostics[k] for k in guiding]))
+    _, step, rows = read_entity(path, "/slip", SCALAR)
+    assert list(step) == list(range(len(traj)))
+    np.testing.assert_array_equal(np.array(rows), traj.slip_speeds())
+    _, step, trans = read_entity(path, "/world/vehicle/chassis", "Transform3D:translation")
+    assert list(step) == list(range(len(traj)))
+    np.testing.assert_allclose([p[0][:2] for p in trans], traj.x[:, 1:3], atol=1e-6)
+    assert _end_event(path).startswith("end: ")
+    from rerun.chunk import RrdReader
+
+    strips = [c for c in RrdReader(str(path)).stream()
+              if c.entity_path == "/world/path" and c.is_static]
+    assert len(strips) >= 3  # the path so far at each flush, then the whole path
+    rb = strips[-1].to_record_batch()
+    last = rb.column("LineStrips3D:strips").to_pylist()[-1][0]
+    assert len(last) == len(traj)
