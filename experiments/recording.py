@@ -20,7 +20,8 @@ The path is logged static: at every flush the path so far (at most :data:`PATH_P
 points, evenly thinned), at the end the whole path of the trajectory.
 
 Layout (timelines ``sim_time`` and ``step``; ``step`` is the sample index of the trajectory,
-one per control tick on MuJoCo, one per recorded sample on the ideal model):
+one per control tick on MuJoCo, one per recorded sample on the ideal model; past the sample
+budget, ``envs.trajectory.SAMPLE_BUDGET``, the index among the samples recorded):
 
 - ``/world`` — 3D scene, z up: ``/world/vehicle/<body>`` poses per step with their shapes as
   static children (from the MJCF geoms of a physics run, simple shapes on the ideal model),
@@ -215,11 +216,12 @@ class Recorder:
 
     __call__ = stream
 
-    def _new_samples(self) -> tuple[int, Trajectory]:
+    def _new_samples(self) -> Trajectory:
         """The samples after the last one sent: from the source, else from what ``stream``
-        kept (states, inputs and phases only)."""
+        kept (states, inputs and phases only). They are numbered on from those sent (the
+        source's own index moves back when the rollout thins its samples)."""
         if self._source is not None:
-            return self._source(self._streamed_until)
+            return self._source(self._streamed_until)[1]
         system, n = self._system, len(self._bt)
         traj = Trajectory(
             system=system.name, backend=self._env.backend, t=np.array(self._bt, dtype=float),
@@ -227,15 +229,15 @@ class Recorder:
             u=np.array(self._bu, dtype=float).reshape(n, system.m), phase=list(self._bp),
             diagnostics={}, channels={}, status="running", reason="the run goes on")
         self._bt, self._bx, self._bu, self._bp = [], [], [], []
-        return self._sent, traj
+        return traj
 
     def _stream_new(self, flush: bool) -> None:
         """Send the new samples, and the path so far; a failed write stops streaming
         (``failed``)."""
         try:
-            k0, traj = self._new_samples()
+            traj = self._new_samples()
             if len(traj):
-                self._send(traj, k0)
+                self._send(traj, self._sent)
                 self._log_path_so_far(traj)
             if flush:
                 self._rec.flush()
@@ -386,7 +388,7 @@ class Recorder:
         # the samples streamed while the run went (all of them but the last ones, usually)
         k0 = int(np.searchsorted(traj.t, self._streamed_until, side="right")) if n else 0
         if k0 < n:
-            self._send(_slice(traj, k0, n), k0)
+            self._send(_slice(traj, k0, n), self._sent)
         if n:
             self._log_path(traj.x, traj.channels.get("estimate"))
         level = rr.TextLogLevel.INFO if traj.status == CONVERGED else rr.TextLogLevel.WARN

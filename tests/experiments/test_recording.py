@@ -269,3 +269,25 @@ def test_a_run_flushed_many_times_reads_back_as_one_flushed_at_the_end(tmp_path,
     rb = strips[-1].to_record_batch()
     last = rb.column("LineStrips3D:strips").to_pylist()[-1][0]
     assert len(last) == len(traj)
+
+
+def test_a_streamed_run_past_its_sample_budget_keeps_its_steps_in_order(tmp_path, monkeypatch):
+    """A run that thins its samples while it streams (budget 64, a flush at every look at the
+    clock): the file's samples are numbered on in order, at increasing times, without
+    repeats, and end at the final state."""
+    from envs import trajectory
+    from experiments import recording
+
+    monkeypatch.setattr(recording, "FLUSH_EVERY", 0.0)
+    monkeypatch.setattr(trajectory.TrajectoryBuilder.__init__, "__defaults__", (64,))
+    path = tmp_path / "thinned.rrd"
+    env = envs.make("unicycle", "kinematic", sample_dt=0.01)
+    result = runner.run(env, Constant([0.3, 0.5]), Scenario("unicycle", "t", x0=(0.0, 0.0, 0.5),
+                                                            t_final=10.0),
+                        recorder=Recorder(path))
+    assert result.trajectory.meta.get("sample_stride", 1) > 1
+    t, step, rows = read_entity(path, "/states", SCALAR)
+    assert len(t) > 64
+    assert list(step) == list(range(len(step)))
+    assert np.all(np.diff(t) > 0)
+    assert rows[-1] == result.summary()["final_state"]
