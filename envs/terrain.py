@@ -100,6 +100,13 @@ class Terrain:
         return self.ice_length > 0 and self.ice_width > 0
 
     @property
+    def ground_half_width(self) -> float:
+        """Half-width [m] of the square of ground that carries a vehicle: the rough ground's
+        height field is :data:`ROUGH_EXTENT` m wide and ends there (a vehicle beyond it falls);
+        the flat plane is unbounded."""
+        return ROUGH_EXTENT / 2 if self.rough_rms > 0 else math.inf
+
+    @property
     def changes_scene(self) -> bool:
         """Whether the scene needs new geometry (ice, rough ground) before compiling."""
         return self.has_ice or self.rough_rms > 0

@@ -46,6 +46,10 @@ from envs.trajectory import (
 )
 from envs.vehicles import VEHICLES, vehicle_class
 
+GROUND_MARGIN = 2.0
+"""Distance [m] from the end of the ground at which a run ends with ``left_domain``: more
+than any vehicle's reach from its reference point, so no wheel has left the ground."""
+
 __all__ = ["OPTIONS", "VehicleEnv", "make"]
 
 ENV_OPTIONS = ("control_timestep", "convergence_hold", "settle_time", "steer_slew_rate",
@@ -341,6 +345,9 @@ class VehicleEnv:
         set_list = None if set_point is None else set_point.tolist()
         near = 1e-9 * abs(tol)  # see the convergence check below
         in_domain = sys.in_domain if sys.domain else None  # None: the model holds on R^n
+        # a reference point this close to the end of the ground has a wheel over the edge
+        edge = self.physics.terrain.ground_half_width - GROUND_MARGIN
+        ix, iy = sys.reference_point.position if math.isfinite(edge) else (0, 0)
         isfinite = math.isfinite
         k = 0
         n_commands = 0
@@ -359,6 +366,12 @@ class VehicleEnv:
                 if in_domain is not None and not in_domain(xs):
                     status, reason = LEFT_DOMAIN, (f"state {np.round(x, 4).tolist()} left the "
                                                    f"domain of {sys.name} at t = {t:.3f}")
+                    break
+                if abs(xs[ix]) > edge or abs(xs[iy]) > edge:
+                    status, reason = LEFT_DOMAIN, (
+                        f"the vehicle reached the end of the ground at ({xs[ix]:.2f}, "
+                        f"{xs[iy]:.2f}) m, t = {t:.3f} (the ground ends at +-"
+                        f"{edge + GROUND_MARGIN:g} m)")
                     break
                 # ||x - x_set|| in floats; numpy's dot (which the decision is defined by) may
                 # round its sum differently, so it decides when the two are near the tolerance

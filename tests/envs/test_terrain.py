@@ -77,6 +77,24 @@ def test_a_vehicle_settles_onto_rough_ground():
     assert tr.status == "timeout"
 
 
+def test_a_run_ends_before_the_vehicle_drives_off_the_rough_ground():
+    """The height field is ROUGH_EXTENT m wide; a vehicle driven towards its end stops as
+    left_domain while every wheel is still on it, not after falling off."""
+    from envs.terrain import ROUGH_EXTENT
+    from envs.vehicle_env import GROUND_MARGIN
+
+    env = envs.make("unicycle", "mujoco", rough_rms=0.005, rough_seed=3)
+    # the unicycle's inputs: (turn rate, speed)
+    tr = env.drive(lambda t: [0.0, 1.0], [0.0, ROUGH_EXTENT / 2 - GROUND_MARGIN - 1.0, 0.0],
+                   4.0)
+    assert tr.status == "left_domain" and "end of the ground" in tr.reason
+    x = tr.x[-1, 1]
+    assert ROUGH_EXTENT / 2 - GROUND_MARGIN < x < ROUGH_EXTENT / 2 - GROUND_MARGIN + 0.05
+    assert tr.t_final < 3.0
+    flat = envs.make("unicycle", "mujoco").drive(lambda t: [0.0, 1.0], [0.0, 5.0, 0.0], 4.0)
+    assert flat.status == "timeout"  # the plane has no end
+
+
 def test_a_push_is_a_recorded_force_that_slides_the_car_beyond_friction():
     """800 N sideways for 0.2 s exceeds the tyres' grip (mu m g, about 460 N for 47 kg) and the
     car slides; 100 N does not move it. The push is the run's push_force channel."""
