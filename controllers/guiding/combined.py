@@ -58,12 +58,21 @@ def underwater_m2_data(system: DriftFreeSystem, T: float = 1.0) -> MFunctionData
                          section="thesis §3.6.1 (3.105)-(3.109)")
 
 
-def fire_truck_data(system: DriftFreeSystem, T: float = 1.0) -> MFunctionData:
+def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
+                    forward_2c: bool = False) -> MFunctionData:
     """Fire truck, two functions + sinusoids (thesis §3.6.2, docs/thesis/models.md#fire_truck):
     direct group ``{g1, g2, [g2,g3]}`` with ``lambda_A = (x1, x2, x5 - x2 x3)``, bracket group with
     ``V_B = (x3^2 + x4^2 + x6^2)/2`` (drive). Pairs (priority): the virtual cab heading then
     drive for ``y`` (bracket ``[g3,[g2,g3]] ~ d_4 + d_6``), rear steering then drive for the
-    trailer heading ``x6`` (bracket ``[g1, g3] ~ -d_6``)."""
+    trailer heading ``x6`` (bracket ``[g1, g3] ~ -d_6``).
+
+    ``forward_2c``: Step 2b turns the cab to ``-sign(y)`` and the rear steering to ``sign(x6)``
+    instead of ``+1``, so that each Step-2c drive (``y' = tan(x5) x'``; ``x6' = -sin(x1 - h)
+    sec(x1) sec(x5) x'``, ``h = x5 - x6 ~ -x6`` at the impasse) is driven forward. With the rear
+    steering at zero the cab-trailer angle ``h = x5 - x6`` obeys ``dh/dx = -sin(h) / cos(x5)``
+    (the trailer row of ``g3``, (3.110)): a backward leg that moves ``y`` by ``dy`` multiplies
+    ``tan(h/2)`` by ``exp(|dy| / sin|x5|)``, a forward one divides it by as much. ``False`` is
+    the thesis' strategy."""
     x1, x2, x3, x4, x5, x6 = system.symbols
     cab = Direction("[g2,g3]", motion=Sinusoid(m=3, a_input=1, b_input=2, k=1, T=T),
                     limit=0.4)
@@ -72,7 +81,9 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0) -> MFunctionData:
     fns = (GuidingFunction("V_rear", 0, (x1,)), GuidingFunction("V_front", 1, (x2,)),
            GuidingFunction("V_cab", 3, (x5 - x2 * x3,)),
            GuidingFunction("V_B", 2, (x3, x4, x6)))
-    pairs = (Pair(2, 3, x4, use_test=False, gain=2.0), Pair(0, 3, x6, use_test=False))
+    pairs = (Pair(2, 3, x4, use_test=False, gain=2.0,
+                  excursion_sign=-x4 if forward_2c else None),
+             Pair(0, 3, x6, use_test=False, excursion_sign=x6 if forward_2c else None))
     return MFunctionData("fire_truck", dirs, fns, pairs, order=(0, 1, 2, 3),
                          selection="priority", cleanup=(0, 1),
                          section="thesis §3.6.2 (3.110)-(3.119)")
@@ -106,7 +117,7 @@ _DATA: dict[str, Callable[..., MFunctionData]] = {
     "trailer_robot": trailer_robot_data,
 }
 
-_MOTION_PARAMS = {"underwater_m2": ("T",), "fire_truck": ("T",),
+_MOTION_PARAMS = {"underwater_m2": ("T",), "fire_truck": ("T", "forward_2c"),
                   "trailer_robot": ("T", "k1", "k2")}
 
 
@@ -142,8 +153,11 @@ _COMMON = {"alpha": 10.0, "tol": 1e-9, "eps": 1e-22, "max_cycles": 200, "bounds"
 _SAMPLED_TOLERANCES = {"tol": 5e-3, "eps": 5e-5, "filter_tau": 0.2}
 TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (2.0 / 3.0, 1.0)}
 """Drive <= 0.67 m/s, steering rate <= 1 rad/s: (3.129) re-timed by 1/3, (3.128) by 2/3."""
-FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5}
-"""Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm)."""
+FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "forward_2c": True}
+"""Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). Step 2c
+driven forward (``fire_truck_data``): a backward 2c leaves the cab-trailer angle close enough
+to the domain's 90 deg that a few centimetres of drift on a slope cross it
+(docs/robustness/mechanisms.md, the fire truck's jackknife)."""
 
 ENTRIES: list[ControllerSpec] = [
     ControllerSpec("underwater_m2", "guiding", "guiding", "thesis §3.6.1 (3.109)",
@@ -151,7 +165,8 @@ ENTRIES: list[ControllerSpec] = [
                    make_strategy, {**_COMMON, "T": 1.0}),
     ControllerSpec("fire_truck", "guiding", "guiding", "thesis §3.6.2 (3.119)",
                    "two functions + cab heading [g2,g3] by sinusoids on (front steer, drive)",
-                   make_strategy, {**_COMMON, "T": 1.0}, FIRE_TRUCK_SAMPLED),
+                   make_strategy, {**_COMMON, "T": 1.0, "forward_2c": False},
+                   FIRE_TRUCK_SAMPLED),
     ControllerSpec("trailer_robot", "guiding", "guiding", "thesis §3.6.3 (3.128)-(3.129)",
                    "two functions + [g1,g2], [g1,[g1,g2]] by sinusoids (k1 = 2, k2 = 3)",
                    make_strategy, {**_COMMON, "T": 0.9, "k1": 2.0, "k2": 3.0}, TRAILER_SAMPLED),
