@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from typing import Any, Callable
 
+import sympy as sp
+
 
 from controllers.guiding.m_function import MFunctionStrategy
 from controllers.guiding.m_function_data import Direction, GuidingFunction, MFunctionData, Pair
@@ -59,31 +61,41 @@ def underwater_m2_data(system: DriftFreeSystem, T: float = 1.0) -> MFunctionData
 
 
 def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
-                    forward_2c: bool = False) -> MFunctionData:
+                    jackknife_margin: float | None = None) -> MFunctionData:
     """Fire truck, two functions + sinusoids (thesis §3.6.2, docs/thesis/models.md#fire_truck):
     direct group ``{g1, g2, [g2,g3]}`` with ``lambda_A = (x1, x2, x5 - x2 x3)``, bracket group with
     ``V_B = (x3^2 + x4^2 + x6^2)/2`` (drive). Pairs (priority): the virtual cab heading then
     drive for ``y`` (bracket ``[g3,[g2,g3]] ~ d_4 + d_6``), rear steering then drive for the
     trailer heading ``x6`` (bracket ``[g1, g3] ~ -d_6``).
 
-    ``forward_2c``: Step 2b turns the cab to ``-sign(y)`` and the rear steering to ``sign(x6)``
-    instead of ``+1``, so that each Step-2c drive (``y' = tan(x5) x'``; ``x6' = -sin(x1 - h)
-    sec(x1) sec(x5) x'``, ``h = x5 - x6 ~ -x6`` at the impasse) is driven forward. With the rear
-    steering at zero the cab-trailer angle ``h = x5 - x6`` obeys ``dh/dx = -sin(h) / cos(x5)``
-    (the trailer row of ``g3``, (3.110)): a backward leg that moves ``y`` by ``dy`` multiplies
-    ``tan(h/2)`` by ``exp(|dy| / sin|x5|)``, a forward one divides it by as much. ``False`` is
-    the thesis' strategy."""
+    ``jackknife_margin`` [rad] (``None``: the thesis' strategy, every 2b with ``+1``): with the
+    rear steering at zero the cab-trailer angle ``h = x5 - x6`` obeys ``dh/dx = -sin(h) /
+    cos(x5)`` (the trailer row of ``g3``, (3.110)), so a Step-2c drive that moves ``y`` by
+    ``dy`` at cab heading ``e`` (``y' = tan(e) x'``) multiplies ``tan(h/2)`` by ``exp(|dy| /
+    sin|e|)`` when it is driven backward and divides it by as much forward. When the thesis'
+    ``+1`` cab excursion ``e = min(limit, gain |y|)`` would give a backward 2c (``y > 0``) whose
+    predicted final ``|h|`` exceeds the margin, 2b turns the cab the other way and 2c drives
+    forward; and the rear steering is turned to ``sign(x6)``, from which the trailer pair's 2c
+    drives forward (``x6' = -sin(x1 - h) sec(x1) sec(x5) x'``, ``h ~ -x6`` at the impasse) and
+    never with ``x1 ~ h``, where the drive does not turn the trailer."""
     x1, x2, x3, x4, x5, x6 = system.symbols
+    cab_limit, y_gain = 0.4, 2.0
     cab = Direction("[g2,g3]", motion=Sinusoid(m=3, a_input=1, b_input=2, k=1, T=T),
-                    limit=0.4)
+                    limit=cab_limit)
     dirs = (Direction("g1", input=0, limit=0.6), Direction("g2", input=1, limit=0.6),
             Direction("g3", input=2), cab)
     fns = (GuidingFunction("V_rear", 0, (x1,)), GuidingFunction("V_front", 1, (x2,)),
            GuidingFunction("V_cab", 3, (x5 - x2 * x3,)),
            GuidingFunction("V_B", 2, (x3, x4, x6)))
-    pairs = (Pair(2, 3, x4, use_test=False, gain=2.0,
-                  excursion_sign=-x4 if forward_2c else None),
-             Pair(0, 3, x6, use_test=False, excursion_sign=x6 if forward_2c else None))
+    cab_sign = trailer_sign = None
+    if jackknife_margin is not None:
+        e = sp.Min(cab_limit, y_gain * sp.Abs(x4))
+        h_end = 2 * sp.atan(sp.tan(sp.Abs(x5 + e - x6) / 2)
+                            * sp.exp(sp.Abs(x4) / sp.Max(sp.sin(e), 1e-9)))
+        cab_sign = sp.Piecewise((-1, sp.And(x4 > 0, h_end > jackknife_margin)), (1, True))
+        trailer_sign = x6
+    pairs = (Pair(2, 3, x4, use_test=False, gain=y_gain, excursion_sign=cab_sign),
+             Pair(0, 3, x6, use_test=False, excursion_sign=trailer_sign))
     return MFunctionData("fire_truck", dirs, fns, pairs, order=(0, 1, 2, 3),
                          selection="priority", cleanup=(0, 1),
                          section="thesis §3.6.2 (3.110)-(3.119)")
@@ -117,7 +129,7 @@ _DATA: dict[str, Callable[..., MFunctionData]] = {
     "trailer_robot": trailer_robot_data,
 }
 
-_MOTION_PARAMS = {"underwater_m2": ("T",), "fire_truck": ("T", "forward_2c"),
+_MOTION_PARAMS = {"underwater_m2": ("T",), "fire_truck": ("T", "jackknife_margin"),
                   "trailer_robot": ("T", "k1", "k2")}
 
 
@@ -153,9 +165,10 @@ _COMMON = {"alpha": 10.0, "tol": 1e-9, "eps": 1e-22, "max_cycles": 200, "bounds"
 _SAMPLED_TOLERANCES = {"tol": 5e-3, "eps": 5e-5, "filter_tau": 0.2}
 TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (2.0 / 3.0, 1.0)}
 """Drive <= 0.67 m/s, steering rate <= 1 rad/s: (3.129) re-timed by 1/3, (3.128) by 2/3."""
-FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "forward_2c": True}
-"""Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). Step 2c
-driven forward (``fire_truck_data``): a backward 2c leaves the cab-trailer angle close enough
+FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "jackknife_margin": 1.3}
+"""Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). A Step 2c
+predicted to raise the cab-trailer angle above 1.3 rad is driven forward (``fire_truck_data``):
+a backward 2c leaves the cab-trailer angle close enough
 to the domain's 90 deg that a few centimetres of drift on a slope cross it
 (docs/robustness/mechanisms.md, the fire truck's jackknife)."""
 
@@ -165,7 +178,7 @@ ENTRIES: list[ControllerSpec] = [
                    make_strategy, {**_COMMON, "T": 1.0}),
     ControllerSpec("fire_truck", "guiding", "guiding", "thesis §3.6.2 (3.119)",
                    "two functions + cab heading [g2,g3] by sinusoids on (front steer, drive)",
-                   make_strategy, {**_COMMON, "T": 1.0, "forward_2c": False},
+                   make_strategy, {**_COMMON, "T": 1.0, "jackknife_margin": None},
                    FIRE_TRUCK_SAMPLED),
     ControllerSpec("trailer_robot", "guiding", "guiding", "thesis §3.6.3 (3.128)-(3.129)",
                    "two functions + [g1,g2], [g1,[g1,g2]] by sinusoids (k1 = 2, k2 = 3)",
