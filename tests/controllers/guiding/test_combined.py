@@ -118,3 +118,43 @@ def test_an_interrupted_bracket_motion_resumes_as_a_new_motion():
     first = straight._virtual_step(0.0, np.array([0.0, 0.5, 0.0, 0.01, 0.0]), g3, x4, 0.0, "1")
     straight._virtual_step(first.until, np.array([0.0, 0.5, 0.0, 0.02, 0.0]), g3, x4, 0.0, "1")
     assert straight._c.motions[g3]._halvings == 1
+
+
+def _backward_2c_hitch(y0: float, x6: float, e: float) -> float:
+    """|h| at the end of a Step 2c at cab heading ``e`` (steering at zero) that brings ``y``
+    from ``y0`` to zero, by integrating the fire truck's drive field ``g3`` ((3.110))."""
+    from scipy.integrate import solve_ivp
+
+    import sympy as sp
+
+    system = systems.get("fire_truck")
+    g3 = sp.lambdify(system.symbols, list(system.fields[2]), modules="math")
+
+    def rhs(_s, z):  # w1 = -1: backward (y' = tan(e) x' < 0 for y0 > 0, e > 0)
+        x, y, th1 = z
+        dz = g3(0.0, 0.0, x, y, e, th1)
+        return [-dz[2], -dz[3], -dz[5]]
+
+    hit = lambda _s, z: z[1]
+    hit.terminal = True
+    sol = solve_ivp(rhs, (0.0, 50.0), [0.0, y0, x6], events=hit, rtol=1e-10, atol=1e-12)
+    return abs(e - sol.y[2, -1])
+
+
+@pytest.mark.parametrize("y0,x6", [(0.5, 0.0), (0.54, 0.011), (0.3, -0.1), (0.1, 0.05)])
+def test_fire_truck_jackknife_margin_turns_the_cab_where_the_backward_2c_would_jackknife(y0, x6):
+    from controllers.guiding.combined import fire_truck_data
+    from controllers.guiding.m_function_numerics import compile_numerics
+
+    system = systems.get("fire_truck")
+    e = min(0.4, 2.0 * y0)
+    h_end = _backward_2c_hitch(y0, x6, e)
+    p = [0.0, 0.0, 0.0, y0, 0.0, x6]
+    for margin in (h_end - 0.02, h_end + 0.02):
+        comp = compile_numerics(system, fire_truck_data(system, jackknife_margin=margin), None)
+        cab_sign, trailer_sign = (f(p) for f in comp.pair_sign)
+        # the closed form of the docstring agrees with the integrated field within 0.02 rad
+        assert cab_sign == (-1.0 if margin < h_end else 1.0)
+        assert np.sign(trailer_sign) == np.sign(x6)
+    thesis = compile_numerics(system, fire_truck_data(system), None)
+    assert thesis.pair_sign == [None, None]  # the thesis' strategy: every 2b with +1
