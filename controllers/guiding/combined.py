@@ -31,7 +31,6 @@ from typing import Any, Callable
 
 import sympy as sp
 
-
 from controllers.guiding.m_function import MFunctionStrategy
 from controllers.guiding.m_function_data import Direction, GuidingFunction, MFunctionData, Pair
 from controllers.guiding.motions import Sinusoid
@@ -89,6 +88,10 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
            GuidingFunction("V_B", 2, (x3, x4, x6)))
     cab_sign = trailer_sign = None
     if jackknife_margin is not None:
+        if not (isinstance(jackknife_margin, (int, float))
+                and 0.0 < jackknife_margin < math.pi / 2):
+            raise ValueError(f"jackknife_margin must be None or an angle in (0, pi/2) rad, got "
+                             f"{jackknife_margin!r}")
         e = sp.Min(cab_limit, y_gain * sp.Abs(x4))
         h_end = 2 * sp.atan(sp.tan(sp.Abs(x5 + e - x6) / 2)
                             * sp.exp(sp.Abs(x4) / sp.Max(sp.sin(e), 1e-9)))
@@ -168,9 +171,8 @@ TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (2.0 / 3.0, 1.0)}
 FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "jackknife_margin": 1.3}
 """Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). A Step 2c
 predicted to raise the cab-trailer angle above 1.3 rad is driven forward (``fire_truck_data``):
-a backward 2c leaves the cab-trailer angle close enough
-to the domain's 90 deg that a few centimetres of drift on a slope cross it
-(docs/robustness/mechanisms.md, the fire truck's jackknife)."""
+a backward 2c leaves the angle close enough to the domain's 90 deg that a few centimetres of
+drift on a slope cross it (docs/robustness/mechanisms.md, the fire truck's jackknife)."""
 
 ENTRIES: list[ControllerSpec] = [
     ControllerSpec("underwater_m2", "guiding", "guiding", "thesis §3.6.1 (3.109)",
