@@ -145,8 +145,10 @@ def _vehicle_section(b: VehicleBoard) -> list[str]:
     lines += [f"Horizon {horizon:g} s, {cfg.n} runs per cell, {runs} runs, CPU time "
               f"{_hours(b.cpu_seconds)}. Cells: {total - b.pending} of {total} done"
               + (f" ({b.pending} pending)." if b.pending else ".")
-              + f" Every cell: [{b.system}/{LEADERBOARD}](leaderboard/{b.system}/{LEADERBOARD})"
-              f", plots in `leaderboard/{b.system}/plots/`.", ""]
+              + (f" Every cell: [{b.system}/{LEADERBOARD}](leaderboard/{b.system}/"
+                 f"{LEADERBOARD}), plots in `leaderboard/{b.system}/plots/`."
+                 if (b.result.out / LEADERBOARD).exists() else
+                 f" The cells: `leaderboard/{b.system}/cells/`."), ""]
     thesis = thesis_controllers(b.system)
     by = {(s.controller, s.family): s for s in b.result.scores}
     complete = {(s.controller, s.family) for s in b.result.scores
@@ -224,8 +226,9 @@ def page(boards: Sequence[VehicleBoard], n: int = N_RUNS, seed: int = SEED) -> s
         f"S --n {n} --seed {seed} --out DIR --backend ray --address auto --workers W` "
         "(one run per CPU).", "",
         f"Cost so far: {_hours(cpu)} of CPU time in the runs; "
-        + (", ".join(f"{_hours(w['seconds'])} wall on {w['workers']} "
-                     f"{w['backend']} workers" for w in wall) if wall else "no wall time yet")
+        + (", ".join(f"{_hours(w['seconds'])} wall on {w['workers']} {w['backend']} "
+                     f"worker{'s' if w['workers'] != 1 else ''}" for w in wall)
+           if wall else "no wall time yet")
         + ".", "",
     ]
     for b in boards:

@@ -153,6 +153,8 @@ def test_damaged_and_foreign_lines_are_quarantined_on_resume(tmp_path, capsys):
     capsys.readouterr()
     rows = list(csv.reader((out / S.RESULTS).read_text().splitlines()))
     header = rows[0]
+    # rows are in the order the runs finished: name the runs by the indices they hold
+    damaged, kept = rows[1][0], rows[2][0]
     rows[1][header.index("n_switches")] = "many"          # a cell that does not decode
     foreign = list(rows[2])
     foreign[header.index("system")] = "fwd_car"            # a row of another sweep
@@ -161,18 +163,18 @@ def test_damaged_and_foreign_lines_are_quarantined_on_resume(tmp_path, capsys):
     rows.append(["3", "unicycle", "cut"])                  # a line of the wrong length
     _rewrite(out / S.RESULTS, rows)
     with open(out / S.TIMING, "a") as f:
-        f.write("1,0.1,0.1,local,1\nnot,a,timing,line\n")  # a duplicate and a damaged line
+        f.write(f"{kept},0.1,0.1,local,1\nnot,a,timing,line\n")  # a duplicate, a damaged line
     assert cli.main(["sweep", *QUICK_SWEEP, "--out", str(out), "--quiet", "--resume"]) == 0
     _, err = capsys.readouterr()
     # four table lines; in the timing file the duplicate, the damaged line and the timing
-    # of run 0, whose row was damaged (its run is redone and timed again)
+    # of the run whose row was damaged (its run is redone and timed again)
     assert "moved 7 damaged or foreign line(s)" in err, err
     quarantined = list(csv.reader((out / S.QUARANTINE).read_text().splitlines()))
     assert quarantined[0] == ["file", "line", "reason", "content"]
     reasons = " | ".join(r[2] for r in quarantined[1:])
     for why in ("column 'n_switches'", "row of another sweep (system = 'fwd_car')",
                 "written before", "3 cells", "timed before", "damaged timing line",
-                "timing of run 0, which has no kept row"):
+                f"timing of run {damaged}, which has no kept row"):
         assert why in reasons, reasons
     assert S.read_table(out) == S.read_table(fresh)
     timing = [ln.split(",", 1)[0] for ln in (out / S.TIMING).read_text().splitlines()[1:]]
