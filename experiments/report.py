@@ -145,13 +145,26 @@ class Report:
 
 def find_sweeps(directory: str | Path) -> list[Path]:
     """``directory`` if it holds a sweep, else every sub-directory (any depth) that does,
-    in sorted order."""
+    in sorted order; the cells of an atlas below ``directory`` (a directory with an
+    ``atlas.json``, ``experiments.atlas``) are left out, as the atlas reports them itself,
+    unless ``directory`` is inside that atlas."""
     root = Path(directory)
     if not root.is_dir():
         raise sweeps.SweepError(f"{root} is not a directory")
     if (root / sweeps.MANIFEST).exists():
         return [root]
-    found = sorted(p.parent for p in root.rglob(sweeps.MANIFEST))
+
+    from experiments.atlas import MANIFEST as ATLAS_MANIFEST  # atlas imports this module
+
+    def in_atlas(sweep_dir: Path) -> bool:
+        q = sweep_dir.parent
+        while q != root:
+            if (q / ATLAS_MANIFEST).exists():
+                return True
+            q = q.parent
+        return False
+
+    found = sorted(p.parent for p in root.rglob(sweeps.MANIFEST) if not in_atlas(p.parent))
     if not found:
         raise sweeps.SweepError(f"no sweep under {root} (no {sweeps.MANIFEST}); run "
                                 f"`nhpark sweep ... --out {root}/NAME` first")

@@ -125,3 +125,16 @@ def test_the_report_tells_progressing_from_stalled_timeouts(tmp_path):
     _synthetic_sweep(tmp_path / "s", statuses, errors, progress)
     md = R.report(tmp_path, ideal=False).markdown
     assert "timeout 3, converged 1 (timeouts: 1 progressing, 2 stalled)" in md
+
+
+def test_find_sweeps_leaves_out_the_cells_of_an_atlas_below(tmp_path):
+    """An atlas reports its own cells (experiments.atlas); a report of the directory that
+    holds it and other sweeps is of the other sweeps, unless it is asked for the atlas."""
+    from experiments.report import find_sweeps
+
+    for d in ("sweep-a", "sweep-b", "atlas/cells/guiding/noise/m0"):
+        (tmp_path / d).mkdir(parents=True)
+        (tmp_path / d / "sweep.json").write_text("{}")
+    (tmp_path / "atlas" / "atlas.json").write_text("{}")
+    assert find_sweeps(tmp_path) == [tmp_path / "sweep-a", tmp_path / "sweep-b"]
+    assert find_sweeps(tmp_path / "atlas") == [tmp_path / "atlas/cells/guiding/noise/m0"]
