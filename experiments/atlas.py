@@ -47,6 +47,7 @@ from typing import Any, Mapping
 
 # The configuration (atlas_config) and the scores and leaderboard (atlas_report), re-exported:
 # an atlas' users import them from here.
+from experiments.atlas_config import MANIFEST as ATLAS_MANIFEST
 from experiments.atlas_config import (
     DEFAULT_MAGNITUDES,
     AtlasConfig,
@@ -86,7 +87,7 @@ __all__ = ["AtlasConfig", "AtlasCell", "Score", "AtlasResult", "AtlasError",
            "parking_ball", "atlas", "collect", "read_atlas", "success", "cell_summary", "scores", "stop_index", "margin",
            "add_atlas_parser", "criterion_text"]
 
-MANIFEST = "atlas.json"
+MANIFEST = ATLAS_MANIFEST
 TABLE = "atlas.csv"
 LEADERBOARD = "leaderboard.md"
 ATLAS_COLUMNS = (*COLUMNS, "success")

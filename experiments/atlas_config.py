@@ -19,6 +19,9 @@ __all__ = ["AtlasConfig", "AtlasError", "DEFAULT_MAGNITUDES", "criterion_text", 
 
 DEFAULT_MAGNITUDES = (0.0, 0.25, 0.5, 1.0, 1.5, 2.0)
 
+MANIFEST = "atlas.json"
+"""The file that makes a directory an atlas: its configuration."""
+
 
 class AtlasError(SweepError):
     """An atlas that cannot start or resume; the message names the valid choices."""

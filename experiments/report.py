@@ -154,7 +154,7 @@ def find_sweeps(directory: str | Path) -> list[Path]:
     if (root / sweeps.MANIFEST).exists():
         return [root]
 
-    from experiments.atlas import MANIFEST as ATLAS_MANIFEST  # atlas imports this module
+    from experiments.atlas_config import MANIFEST as ATLAS_MANIFEST
 
     def in_atlas(sweep_dir: Path) -> bool:
         q = sweep_dir.parent
