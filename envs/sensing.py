@@ -55,7 +55,8 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping, NamedTuple, Sequence
+from itertools import islice
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -151,18 +152,6 @@ def _quantise(angle: float, counts: int) -> float:
     return step * math.floor(angle / step)
 
 
-class _Tick(NamedTuple):
-    """One prediction of the filter: its odometry and the estimate after it (``P`` row-major,
-    4 x 4)."""
-
-    d: float
-    g: float
-    s: tuple[float, ...]
-    P: tuple[float, ...]
-    truth: tuple[float, float, float]
-    extra: float = 0.0  # added travel uncertainty (Estimator._travel)
-
-
 @dataclass
 class Estimator:
     """The state estimate of one run (see module): ``reset`` at the start, ``update`` once per
@@ -235,8 +224,11 @@ class Estimator:
         else:  # dead reckoning from a surveyed start
             P = np.diag([1e-12, 1e-12, 1e-12, c.gyro_bias ** 2])
         self._s, self._P = tuple(s.tolist()), tuple(P.ravel().tolist())
-        self._history: deque[_Tick] = deque(maxlen=self._lag + 1)
-        self._history.append(_Tick(0.0, 0.0, self._s, self._P, (x, y, yaw)))
+        # the last fix_latency of ticks: their odometry (d, g, extra travel uncertainty, true
+        # pose) and the estimate (s, P) after each (P row-major, 4 x 4)
+        self._odometry: deque[tuple] = deque([(0.0, 0.0, 0.0, (x, y, yaw))],
+                                             maxlen=self._lag + 1)
+        self._estimates: deque[tuple] = deque([(self._s, self._P)], maxlen=self._lag + 1)
         self._k = 0
         self.fixes_used = self.fixes_rejected = self.relocks = 0
         self._failed_in_row = 0
@@ -245,7 +237,6 @@ class Estimator:
     def update(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
         """One control tick: read the encoders and the gyro, predict; deliver a fix if one
         arrives now. ``x, y, yaw`` are the true pose (the gyro and the fixes measure it)."""
-        c = self.sensors
         wheels = self._read_wheels(qpos)
         (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
         d0, d1 = r0 * (wheels[0] - w0), r1 * (wheels[1] - w1)
@@ -256,12 +247,13 @@ class Estimator:
             + self._arw_tick * self._gyro_noise.pop()
         self._yaw_true = yaw
         d, extra = self._travel(d0, d1, g)
-        self._s, self._P = self._predict(self._s, self._P, d, g, extra)
-        self._history.append(_Tick(d, g, self._s, self._P, (x, y, yaw), extra))
+        self._s, self._P = s, P = self._predict(self._s, self._P, d, g, extra)
+        self._odometry.append((d, g, extra, (x, y, yaw)))
+        self._estimates.append((s, P))
         self._k += 1
         if self.mode == "fused":
             k_fix = self._k - self._lag
-            if k_fix > 0 and k_fix % self._every == 0 and len(self._history) == self._lag + 1:
+            if k_fix > 0 and k_fix % self._every == 0 and len(self._odometry) == self._lag + 1:
                 self._fix()
 
     def state(self, vehicle: Any, qpos: Sequence[float]) -> list[float]:
@@ -376,29 +368,32 @@ class Estimator:
         R0, R1, R2 = self._r_diag
         nu0, nu1, nu2 = nu
         (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
-        K = []
-        for i in range(4):
-            p0, p1, p2 = P[4 * i], P[4 * i + 1], P[4 * i + 2]
-            K.append((p0 * a00 + p1 * a10 + p2 * a20, p0 * a01 + p1 * a11 + p2 * a21,
-                      p0 * a02 + p1 * a12 + p2 * a22))
-        s = tuple(s[i] + (K[i][0] * nu0 + K[i][1] * nu1 + K[i][2] * nu2) for i in range(4))
-        IKH = [((1.0 if i == 0 else 0.0) - K[i][0], (1.0 if i == 1 else 0.0) - K[i][1],
-                (1.0 if i == 2 else 0.0) - K[i][2], 1.0 if i == 3 else 0.0) for i in range(4)]
+        K = [(p0 * a00 + p1 * a10 + p2 * a20, p0 * a01 + p1 * a11 + p2 * a21,
+              p0 * a02 + p1 * a12 + p2 * a22)
+             for p0, p1, p2 in (P[0:3], P[4:7], P[8:11], P[12:15])]
+        s = tuple(si + (k0 * nu0 + k1 * nu1 + k2 * nu2) for si, (k0, k1, k2) in zip(s, K))
+        # I - K H: rows (i0, i1, i2) with a fourth column of 0 (1 in the last row); the
+        # products with those exact zeros and ones are left out of the sums below, which
+        # leaves every sum's value as it is
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22), (k30, k31, k32) = K
+        IKH = ((1.0 - k00, 0.0 - k01, 0.0 - k02), (0.0 - k10, 1.0 - k11, 0.0 - k12),
+               (0.0 - k20, 0.0 - k21, 1.0 - k22), (0.0 - k30, 0.0 - k31, 0.0 - k32))
         P0, P1, P2, P3 = P[0:4], P[4:8], P[8:12], P[12:16]
-        A = [tuple(r0 * P0[j] + r1 * P1[j] + r2 * P2[j] + r3 * P3[j] for j in range(4))
-             for r0, r1, r2, r3 in IKH]
-        KR = [(k0 * R0, k1 * R1, k2 * R2) for k0, k1, k2 in K]
-        P = tuple((Ai[0] * Ij[0] + Ai[1] * Ij[1] + Ai[2] * Ij[2] + Ai[3] * Ij[3])
-                  + (KRi[0] * Kj[0] + KRi[1] * Kj[1] + KRi[2] * Kj[2])
-                  for Ai, KRi in zip(A, KR) for Ij, Kj in zip(IKH, K))
-        return s, P
+        A = [[r0 * P0[j] + r1 * P1[j] + r2 * P2[j] for j in range(4)] for r0, r1, r2 in IKH]
+        A[3] = [a + P3[j] for j, a in enumerate(A[3])]
+        out = []
+        for (A0, A1, A2, A3), (c0, c1, c2) in zip(A, K):
+            c0, c1, c2 = c0 * R0, c1 * R1, c2 * R2  # a row of K R
+            for (i0, i1, i2), (k0, k1, k2) in zip(IKH, K):
+                out.append((A0 * i0 + A1 * i1 + A2 * i2) + (c0 * k0 + c1 * k1 + c2 * k2))
+            out[-1] = (A0 * i0 + A1 * i1 + A2 * i2 + A3) + (c0 * k0 + c1 * k1 + c2 * k2)
+        return s, tuple(out)
 
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
         the ticks since again."""
         c = self.sensors
-        old = self._history[0]
-        tx, ty, tyaw = old.truth
+        tx, ty, tyaw = self._odometry[0][3]
         n0, n1, n2 = self._rng.standard_normal(3).tolist()
         q0, q1, q2 = self._r_sqrt
         z0, z1, z2 = tx + n0 * q0, ty + n1 * q1, tyaw + n2 * q2
@@ -406,7 +401,7 @@ class Estimator:
             a = self._rng.uniform(-math.pi, math.pi)
             z0 += c.outlier_offset * math.cos(a)
             z1 += c.outlier_offset * math.sin(a)
-        s, P = old.s, old.P
+        s, P = self._estimates[0]
         nu = (z0 - s[0], z1 - s[1], wrap_angle(z2 - s[2]))
         R = self._r_diag
         # S = H P H^T + R (3 x 3, symmetric) and its inverse by cofactors
@@ -434,14 +429,12 @@ class Estimator:
             self._failed_in_row = 0
             self.fixes_used += 1
             s, P = self._updated(s, P, nu, Si)
-        ticks = list(self._history)
-        ticks[0] = _Tick(old.d, old.g, s, P, old.truth, old.extra)
+        estimates = [(s, P)]
         predict = self._predict
-        for k in range(1, len(ticks)):
-            t = ticks[k]
-            s, P = predict(s, P, t.d, t.g, t.extra)
-            ticks[k] = _Tick(t.d, t.g, s, P, t.truth, t.extra)
-        self._history = deque(ticks, maxlen=self._lag + 1)
+        for d, g, extra, _ in islice(self._odometry, 1, None):
+            s, P = predict(s, P, d, g, extra)
+            estimates.append((s, P))
+        self._estimates = deque(estimates, maxlen=self._lag + 1)
         self._s, self._P = s, P
 
 

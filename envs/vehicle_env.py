@@ -326,8 +326,9 @@ class VehicleEnv:
             xfrc = phys._d.xfrc_applied
             root = phys.model.ptr.body(self.vehicle.root_body).id
         if est is not None:
-            est.reset(phys._qpos.tolist(), *self._root_pose())
-            x_seen = np.array(est.state(vehicle, phys._qpos.tolist()))
+            qpos = phys._qpos.tolist()  # the encoders' reading of the last measurement
+            est.reset(qpos, *self._root_pose())
+            x_seen = np.array(est.state(vehicle, qpos))
         else:
             x_seen = x
         controller.reset(x_seen.copy(), t0)
@@ -394,7 +395,7 @@ class VehicleEnv:
                 if t >= t_final - 1e-9:
                     break
                 if est is not None:
-                    x_seen = np.array(est.state(vehicle, phys._qpos.tolist()))
+                    x_seen = np.array(est.state(vehicle, qpos))
                 else:
                     x_seen = x
                 try:
@@ -431,7 +432,8 @@ class VehicleEnv:
                 if obstacles is not None:
                     obstacles.update(t + dt, phys._d)
                 if est is not None:
-                    est.update(phys._qpos.tolist(), *self._root_pose())
+                    qpos = phys._qpos.tolist()
+                    est.update(qpos, *self._root_pose())
                 k += 1
         except KeyboardInterrupt:
             status, reason = INTERRUPTED, "interrupted by the user (KeyboardInterrupt)"

@@ -473,16 +473,20 @@ class Recorder:
         q = traj.channels["estimate"][lo:hi][:, position]
         rec.send_columns(f"{_PLANE}/estimate", indexes=self._times(traj, lo, hi, k0),
                          columns=rr.Points2D.columns(positions=q))
-        cov = traj.channels["estimate_covariance"]
         every = max(1, int(round(0.1 / max(float(traj.meta.get("control_timestep", 0.01)),
                                             1e-9))))
-        for k in range(lo + (-(k0 + lo)) % every, hi, every):
-            rec.set_time("sim_time", duration=float(traj.t[k]))
-            rec.set_time("step", sequence=k0 + k)
-            rec.log(f"{_PLANE}/estimate_ellipse",
-                    rr.LineStrips2D([ellipse(traj.channels["estimate"][k, position],
-                                             cov[k, :2, :2])], colors=[(60, 200, 230)],
-                                    radii=0.003))
+        ks = np.arange(lo + (-(k0 + lo)) % every, hi, every)
+        if not len(ks):
+            return
+        cov = traj.channels["estimate_covariance"][ks][:, :2, :2]
+        strips = ellipses(traj.channels["estimate"][ks][:, position], cov)
+        rec.send_columns(
+            f"{_PLANE}/estimate_ellipse",
+            indexes=[rr.TimeColumn("sim_time", duration=traj.t[ks]),
+                     rr.TimeColumn("step", sequence=ks + k0)],
+            columns=rr.LineStrips2D.columns(strips=list(strips),
+                                            colors=[(60, 200, 230)] * len(ks),
+                                            radii=[0.003] * len(ks)))
 
     def _log_path_so_far(self, traj: Trajectory) -> None:
         """The path up to the last sample of ``traj`` (the samples after those sent before),
@@ -543,14 +547,15 @@ class Recorder:
         )
 
 
-def ellipse(center: np.ndarray, cov: np.ndarray, n_sigma: float = 2.0,
-            points: int = 33) -> np.ndarray:
-    """(points, 2): the ``n_sigma`` contour of a 2D Gaussian of covariance ``cov`` around
-    ``center`` (closed: the last point is the first)."""
-    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+def ellipses(centers: np.ndarray, covs: np.ndarray, n_sigma: float = 2.0,
+             points: int = 33) -> np.ndarray:
+    """(N, points, 2): the ``n_sigma`` contours of N 2D Gaussians of covariances ``covs``
+    (N, 2, 2) around ``centers`` (N, 2), each closed (its last point is its first)."""
+    w, V = np.linalg.eigh(0.5 * (covs + np.swapaxes(covs, 1, 2)))
     a = np.linspace(0.0, 2.0 * np.pi, points)
     circle = np.column_stack([np.cos(a), np.sin(a)])
-    return center + n_sigma * (circle * np.sqrt(np.maximum(w, 0.0))) @ V.T
+    axes = n_sigma * np.sqrt(np.maximum(w, 0.0))  # (N, 2)
+    return centers[:, None, :] + (circle[None] * axes[:, None, :]) @ np.swapaxes(V, 1, 2)
 
 
 def is_complete(path: str | Path) -> bool:

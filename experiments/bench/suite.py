@@ -8,6 +8,9 @@ One run of the benchmark suite (docs/benchmarks.md) measures, in one process and
   metrics, ``.rrd`` file), all over the *same physics steps*, and their ratios; the same loop
   with the controller replaced by a replay of its inputs (what the testbed costs without the
   controller's own arithmetic);
+* the **cost of the sensing model** per vehicle: the recorded closed loop per control tick
+  with ``odometry`` and ``fused`` sensing over ``ideal``, with the controller's own path and
+  with the ideal run's inputs replayed (``experiments/bench/sensing_cost.py``);
 * the **cost of a controller call** of each vehicle's thesis controllers on MuJoCo (parallel
   start, median wall and CPU time per call, ``experiments/bench/controller_cost.py``);
 * the **dm_control environment's overhead** per vehicle: ``environment.step`` (action mapping,
@@ -61,6 +64,7 @@ from experiments.bench.comparison import (
 )
 from experiments.bench.config import VEHICLES, BenchConfig
 from experiments.bench.controller_cost import COST_PAIRS, call_costs
+from experiments.bench.sensing_cost import format_sensing, sensing_cost
 from experiments.bench.speed import ideal_runs_per_second, peak_memory, speed_figures
 
 __all__ = ["run_bench", "format_speed", "format_markdown", "cmd_bench", "add_bench_parser",
@@ -106,6 +110,10 @@ def run_bench(config: BenchConfig | None = None, quiet: bool = False,
         _log(f"speed: {v} ...", quiet)
         speed[v] = speed_figures(v, config.speed_horizon, config.speed_repeats)
     out["speed"] = speed
+    out["sensing_cost"] = {}
+    for v in config.vehicles:
+        _log(f"sensing cost: {v} ...", quiet)
+        out["sensing_cost"][v] = sensing_cost(v, config.speed_horizon, config.speed_repeats)
     _log("controller cost ...", quiet)
     out["controller_cost"] = call_costs(
         [pair for pair in COST_PAIRS if pair[0] in config.vehicles], config.speed_horizon)
@@ -228,6 +236,10 @@ def format_markdown(results: dict) -> str:
         "",
         format_speed(results),
     ]
+    if results.get("sensing_cost"):
+        parts += ["", "### Sensing (recorded closed loop per control tick over ideal sensing; "
+                  "median over repeats of the ratio in each repeat)", "",
+                  format_sensing(results)]
     rows = results.get("comparison", [])
     if rows:
         parts += ["", "### Comparison summary (per controller, over its cases)", "",

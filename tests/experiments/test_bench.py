@@ -15,7 +15,7 @@ import controllers
 import envs
 from controllers.baselines.reeds_shepp import reeds_shepp_length
 from experiments import runner, scenarios
-from experiments.bench import comparison, env_overhead, speed, suite
+from experiments.bench import comparison, env_overhead, sensing_cost, speed, suite
 from experiments.bench.config import BenchConfig
 
 SPEED_KEYS = {"bare_steps_per_s", "closed_loop_steps_per_s", "recorded_steps_per_s",
@@ -96,6 +96,20 @@ def test_speed_figures_step_the_same_physics_bare():
     assert all(out[k] > 0 for k in SPEED_KEYS)
 
 
+def test_sensing_cost_times_every_estimating_mode_against_ideal_per_tick():
+    """experiments/bench/sensing_cost.py: per mode and kind of inputs, the per-tick times and
+    their ratio to ideal sensing; the ratio is of the same repeat's times, so it lies between
+    the extremes of the per-repeat ratios."""
+    out = sensing_cost.sensing_cost("fwd_car", horizon=0.3, repeats=2)
+    assert out["controller"] == "guiding-parallel" and out["control_ticks"] == 30
+    for kind in ("own", "replayed"):
+        row = out[kind]
+        for mode in sensing_cost.SENSING_MODES:
+            assert row[f"{mode}_us_per_tick"] > 0 and row[f"{mode}_over_ideal"] > 0
+    table = sensing_cost.format_sensing({"sensing_cost": {"fwd_car": out}})
+    assert table.count("| fwd_car | guiding-parallel |") == 2
+
+
 @pytest.mark.parametrize("vehicle", ["unicycle", "fire_truck"])
 def test_env_overhead_bench_times_the_same_physics_bare_and_through_the_env(vehicle):
     """experiments/bench/env_overhead.py (docs/vehicles.md): the bare loop replays the environment's
@@ -148,8 +162,11 @@ def test_tiny_bench_has_the_documented_structure(tmp_path):
     costs = results["controller_cost"]
     assert {r["controller"] for r in costs} == {"interception", "guiding"}
     assert all(r["calls"] == 30 and r["median_us"] > 0 for r in costs)  # 0.3 s at 10 ms
+    sensing = results["sensing_cost"]["unicycle"]
+    assert sensing["own"]["fused_over_ideal"] > 0 and sensing["replayed"]["odometry_over_ideal"] > 0
     md = suite.format_markdown(results)
     assert "| vehicle | controller | ticks | bare mj_step steps/s" in md
+    assert "| unicycle | interception | replayed |" in md
     assert "| unicycle | interception | 30 |" in md
     assert md.count("| unicycle | parallel |") == len(rows)
 
