@@ -6,6 +6,9 @@ perturbation family, one sweep (``experiments.sweep``) per magnitude of the grid
 horizon, so run ``i`` of a (family, magnitude) draws the same perturbation for every controller
 (``experiments.perturbations.run_seed``): controllers are compared on identical worlds. Each
 cell is a resumable sweep, so ``resume=True`` completes a killed atlas, local processes or Ray.
+Magnitude 0 is the nominal world of every family, so it is one cell per controller,
+``OUT/cells/<controller>/none/m0/`` (family ``none``), the first point of every curve
+(:func:`cell_family`); ``atlas.csv`` holds its runs once.
 
 Success is the pose criterion (``experiments.sweep_run.spec_errors``): at the end of the run
 every position within the system's parking tolerance (2 cm) of the set point and every angle,
@@ -84,7 +87,8 @@ from experiments.sweep_table import (
 
 __all__ = ["AtlasConfig", "AtlasCell", "Score", "AtlasResult", "AtlasError",
            "DEFAULT_MAGNITUDES", "MARGIN_RATE", "STOP_RATE", "STOP_AFTER", "ATLAS_COLUMNS",
-           "parking_ball", "atlas", "collect", "read_atlas", "success", "cell_summary", "scores", "stop_index", "margin",
+           "NOMINAL", "parking_ball", "cell_family", "cell_dir", "atlas", "collect",
+           "read_atlas", "success", "cell_summary", "scores", "stop_index", "margin",
            "add_atlas_parser", "criterion_text"]
 
 MANIFEST = ATLAS_MANIFEST
@@ -94,8 +98,21 @@ ATLAS_COLUMNS = (*COLUMNS, "success")
 """``atlas.csv``: a sweep row and ``success`` (the pose criterion, see the module docstring)."""
 
 
+NOMINAL = "none"
+"""The family of the magnitude-0 cells: the nominal world."""
+
+
+def cell_family(family: str, magnitude: float) -> str:
+    """The family whose sweep is the cell ``(family, magnitude)`` of a curve: at magnitude 0
+    every family's ranges collapse to the nominal model (``perturbations.ranges_at``), so the
+    cell is the nominal world, :data:`NOMINAL`, run once per controller and shared by the
+    curves of every family."""
+    return NOMINAL if magnitude == 0 else family
+
+
 def cell_dir(out: Path, controller: str, family: str, magnitude: float) -> Path:
-    return out / "cells" / controller / family / f"m{magnitude:g}"
+    """The sweep directory of the cell ``(controller, family, magnitude)`` of a curve."""
+    return out / "cells" / controller / cell_family(family, magnitude) / f"m{magnitude:g}"
 
 
 def _prepare(cfg: AtlasConfig, out: Path, resume: bool) -> None:
@@ -160,7 +177,8 @@ def atlas(config: AtlasConfig, out: str | os.PathLike, workers: int = 1,
                     bar.total -= cfg.n
                     continue
                 d = cell_dir(out, c, f, m)
-                summary = sweep(cfg.cell(c, f, m), d, workers=workers, backend=backend,
+                summary = sweep(cfg.cell(c, cell_family(f, m), m), d, workers=workers,
+                                backend=backend,
                                 address=address, resume=d.exists(), bar=bar, pool=pool)
                 ran += summary.ran
                 cell_rows = read_table(d)
@@ -210,11 +228,18 @@ def _start_ray(address: str | None, workers: int) -> bool:
 
 def _write_table(path: Path, cfg: AtlasConfig,
                  rows: Mapping[tuple[str, str, float], list[dict] | None]) -> None:
+    """``atlas.csv``: every run once (the nominal cell of a controller is shared by its
+    curves)."""
+    written: set[tuple[str, str, float]] = set()
     with open(path, "w", newline="") as fh:
         fh.write(",".join(ATLAS_COLUMNS) + "\n")
         for c in cfg.controllers:
             for f in cfg.families:
                 for m in cfg.magnitudes:
+                    key = (c, cell_family(f, m), m)
+                    if key in written:
+                        continue
+                    written.add(key)
                     for r in rows[(c, f, m)] or ():
                         fh.write(format_line({**r, "success": "true" if success(r) else
                                               "false"}, ATLAS_COLUMNS))

@@ -44,7 +44,8 @@ def test_every_controller_sees_the_same_draw_for_a_run_index(tiny):
     d = {m: worlds[("delay", m, 1)]["polar"]["perturbation"]["delay_periods"]
          for m in (1.0, 2.0)}
     assert d[2.0] == pytest.approx(2.0 * d[1.0])
-    assert worlds[("delay", 0.0, 1)]["polar"]["perturbation"]["delay_periods"] == 0.0
+    # magnitude 0 is the nominal world, one cell per controller shared by every curve
+    assert worlds[(A.NOMINAL, 0.0, 1)]["polar"]["perturbation"]["family"] == "none"
 
 
 def test_one_csv_row_per_run_and_success_is_the_pose_criterion(tiny):
@@ -59,7 +60,7 @@ def test_one_csv_row_per_run_and_success_is_the_pose_criterion(tiny):
             assert r["position_error"] <= 0.02 * 2 ** 0.5 and r["max_angle_error_deg"] <= 1.0
     for c in run:
         mine = [r for r in rows if (r["controller"], r["family"], r["magnitude"])
-                == (c.controller, c.family, c.magnitude)]
+                == (c.controller, A.cell_family(c.family, c.magnitude), c.magnitude)]
         assert c.successes == sum(r["success"] for r in mine)
         assert c.converged == sum(r["status"] == "converged" for r in mine)
     text = (out / A.LEADERBOARD).read_text()
@@ -72,6 +73,42 @@ def _rows(successes: int, n: int) -> list[dict]:
     return [{"status": "converged" if i < successes else "timeout", "parked": i < successes,
              "progress": None if i < successes else "stalled", "final_error": 0.01 * (i + 1),
              "t_converged": 5.0 + i if i < successes else None} for i in range(n)]
+
+
+def test_the_nominal_cell_is_run_once_and_shared_by_every_family(tmp_path):
+    """Two families on one grid: their magnitude-0 cells are the one nominal sweep (its runs
+    once in atlas.csv), and each family's curve starts from its success rate."""
+    cfg = A.AtlasConfig(controllers=("guiding",), families=("delay", "noise"),
+                        magnitudes=(0.0, 1.0), **BASE)
+    result = A.atlas(cfg, tmp_path / "a", progress=False, plots=False)
+    cells = tmp_path / "a" / "cells" / "guiding"
+    assert sorted(p.name for p in cells.iterdir()) == ["delay", "noise", "none"]
+    assert not (cells / "delay" / "m0").exists() and (cells / "none" / "m0").is_dir()
+    assert result.ran == 3 * cfg.n
+    rows = _csv(tmp_path / "a")
+    assert len(rows) == 3 * cfg.n
+    assert sum(r["family"] == "none" for r in rows) == cfg.n
+    by = {(c.family, c.magnitude): c for c in result.cells}
+    assert by[("delay", 0.0)].successes == by[("noise", 0.0)].successes == cfg.n
+
+
+def test_magnitude_zero_of_every_family_is_the_nominal_world_on_physics():
+    """The premise of the shared nominal cell: on MuJoCo, run 0 of every family at magnitude
+    0 ends where the unperturbed run ends (the same state to round-off: a scale of 1 or a
+    delay of 0 may take another path through the arithmetic)."""
+    from experiments import perturbations as P
+    from experiments.sweep_run import SweepConfig, run_one
+
+    ends = {}
+    for family in P.families_for("mujoco"):
+        cfg = SweepConfig(system="unicycle", controller="interception", family=family, n=1,
+                          seed=SEED, magnitude=0.0, env="mujoco", t_final=3.0)
+        row = run_one(cfg, 0)
+        assert row["status"] not in ("error", "wall_timeout"), (family, row["reason"])
+        ends[family] = row["final_state"]
+    assert len(ends) > 10
+    for family, x in ends.items():
+        assert x == pytest.approx(ends[A.NOMINAL], abs=1e-9), family
 
 
 def test_margin_and_score_on_a_constructed_table():
