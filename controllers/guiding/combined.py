@@ -105,25 +105,12 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
 
 
 def trailer_robot_data(system: DriftFreeSystem, T: float = 0.9, k1: float = 2.0,
-                       k2: float = 3.0, drift_hold: float | None = None) -> MFunctionData:
+                       k2: float = 3.0) -> MFunctionData:
     """Car with trailer (thesis §3.6.3, docs/thesis/models.md#trailer_robot): direct group ``{g2,
     g3, g4}`` with ``lambda_A = (x3, x4 - x1 x3, x2 - x1 x4 + x1^2 x3 / 2)`` (printed V2), bracket
     function ``V_B = (x1^2 + (x2 - x5)^2)/2`` (printed V1) with the drive; ``g3`` by (3.128), ``g4``
     by (3.129). Pair ``(g4, g1)``: the lateral/trailer motion ``g4 ~ d_2 + d_5`` displaces y and the
-    trailer heading together, then the drive aligns the trailer (mu = x2 - x5).
-
-    ``drift_hold`` [m] (``None``: the thesis' strategy): the bracket periods of (3.128)/(3.129)
-    return ``x1`` on the model, but not on a car whose driven wheels slip on a grade; between
-    periods, once ``x1`` is more than ``drift_hold`` from where the strategy's own drive left
-    it, the drive brings it back (``MFunctionData.hold``). The drive moves ``x1`` and the
-    trailer, and leaves ``lambda_A`` unchanged on the approximation (3.124)
-    (``L_{g1^} (x4 - x1 x3) = L_{g1^} (x2 - x1 x4 + x1^2 x3 / 2) = 0``), so the direct group's
-    progress is kept; ``x1`` held near its value also keeps the steering's cleanup, which
-    moves ``x4 - x1 x3`` by ``-x1`` per unit of ``x3``, from disturbing the guarded ``V_g3``."""
-    if drift_hold is not None and not (isinstance(drift_hold, (int, float))
-                                       and 0.0 < drift_hold < math.inf):
-        raise ValueError(f"drift_hold must be None or a positive distance [m], got "
-                         f"{drift_hold!r}")
+    trailer heading together, then the drive aligns the trailer (mu = x2 - x5)."""
     x1, x2, x3, x4, x5 = system.symbols
     g3 = Direction("[g1,g2]", motion=Sinusoid(m=2, a_input=0, b_input=1, k=1, T=T), limit=0.5)
     g4 = Direction("[g1,[g1,g2]]",
@@ -136,8 +123,6 @@ def trailer_robot_data(system: DriftFreeSystem, T: float = 0.9, k1: float = 2.0,
     pairs = (Pair(2, 3, x2 - x5, use_test=False, gain=1.0, excursion_sign=x5),)
     return MFunctionData("trailer_robot", dirs, fns, pairs, order=(0, 1, 2, 3),
                          selection="priority", cleanup=(0,),
-                         hold=() if drift_hold is None else (3,),
-                         hold_margin=0.0 if drift_hold is None else float(drift_hold),
                          section="thesis §3.6.3 (3.120)-(3.129)")
 
 
@@ -148,7 +133,7 @@ _DATA: dict[str, Callable[..., MFunctionData]] = {
 }
 
 _MOTION_PARAMS = {"underwater_m2": ("T",), "fire_truck": ("T", "jackknife_margin"),
-                  "trailer_robot": ("T", "k1", "k2", "drift_hold")}
+                  "trailer_robot": ("T", "k1", "k2")}
 
 
 def make_strategy(system: DriftFreeSystem, **params: Any) -> MFunctionStrategy:
@@ -199,6 +184,5 @@ ENTRIES: list[ControllerSpec] = [
                    FIRE_TRUCK_SAMPLED),
     ControllerSpec("trailer_robot", "guiding", "guiding", "thesis §3.6.3 (3.128)-(3.129)",
                    "two functions + [g1,g2], [g1,[g1,g2]] by sinusoids (k1 = 2, k2 = 3)",
-                   make_strategy, {**_COMMON, "T": 0.9, "k1": 2.0, "k2": 3.0, "drift_hold": None},
-                   TRAILER_SAMPLED),
+                   make_strategy, {**_COMMON, "T": 0.9, "k1": 2.0, "k2": 3.0}, TRAILER_SAMPLED),
 ]

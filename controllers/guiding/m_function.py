@@ -132,7 +132,6 @@ class MFunctionStrategy:
         self._filter = None if not filter_tau else ModelFilter(system, float(filter_tau))
         self._c = compile_numerics(system, data, self.bounds, float(progress_margin))
         self._names = tuple(f.name for f in data.functions)
-        self._hold_dirs = {data.functions[i].direction for i in data.hold}
         self._units: dict[tuple[int, float], np.ndarray] = {}
         self.reset(np.zeros(system.n))
 
@@ -145,8 +144,6 @@ class MFunctionStrategy:
         self._owner: dict[int, tuple] = {}  # what each virtual motion is currently doing
         self._latch: dict[int, float] | None = None  # simultaneous e1: sign of each input
         self._memo: tuple[list[float] | None, dict[str, float]] = (None, {})
-        self._held_at: list[float] | None = None  # where the strategy left the held coordinates
-        self._hold_sign = 0.0  # sign of the deviation a running hold move removes (0: none)
         for m in self._c.motions.values():
             m.reset()
         if self._filter is not None:
@@ -176,9 +173,6 @@ class MFunctionStrategy:
               x: list[float]) -> Command:
         # a unit input (s = +-1; not a signed zero, which a key would not tell from +0) is
         # the same bounded vector at every call
-        if self._held_at is not None and direction in self._hold_dirs and \
-                not phase.endswith("-hold"):
-            self._held_at = None  # the strategy moves a held coordinate itself
         keep = not self.speed_scaling and (s == 1.0 or s == -1.0)
         bounded = self._units.get((direction, s)) if keep else None
         if bounded is None:
@@ -202,13 +196,8 @@ class MFunctionStrategy:
         (docs/thesis/guiding_functions.md#realising-a-virtual-motion).
 
         The first-order coordinates listed in ``data.cleanup`` are re-zeroed (real inputs)
-        before the next period (item 4 of that protocol), and so are the held ones once they
-        have moved by more than ``data.hold_margin`` (:meth:`_hold`); ``None`` when the
-        quantity is on target.
+        before the next period (item 4 of that protocol); ``None`` when the quantity is on target.
         """
-        held = self._hold(x, phase) if self.data.hold else None
-        if held is not None:
-            return held
         for i in self.data.cleanup:
             f = self.data.functions[i]
             c = self._c.LV[i](x)
@@ -231,34 +220,6 @@ class MFunctionStrategy:
         cmd = motion.step(t, np.array(x), quantity, target, self.tol, phase, self._diag(x))
         self._active = None if cmd is None else (direction, phase)
         return cmd
-
-    def _hold(self, x: list[float], phase: str) -> Command | None:
-        """Between virtual periods: the held coordinates (first components of the functions in
-        ``data.hold``) back to where the strategy's own moves left them, once one is more than
-        ``data.hold_margin`` off; the move goes on until it is within ``tol`` or crosses it."""
-        if self._held_at is None:
-            self._held_at = [self._c.lam[i][0](x) for i in self.data.hold]
-        for i, ref in zip(self.data.hold, self._held_at):
-            lam = self._c.lam[i][0]
-            dev = lam(x) - ref
-            if self._hold_sign:
-                if abs(dev) > self.tol and sign(dev) == self._hold_sign:
-                    return self._hold_move(i, lam, ref, dev, phase, x)
-                self._hold_sign = 0.0
-            elif abs(dev) > self.data.hold_margin:
-                self._hold_sign = sign(dev)
-                return self._hold_move(i, lam, ref, dev, phase, x)
-        return None
-
-    def _hold_move(self, i: int, lam: Callable, ref: float, dev: float, phase: str,
-                   x: list[float]) -> Command:
-        rate = self._c.hold_rate[i](x)
-        if rate == 0.0:
-            raise ControllerFailure(f"{self.system.name}: the direction of "
-                                    f"{self.data.functions[i].name} does not move its held "
-                                    f"coordinate at x = {[round(v, 6) for v in x]}")
-        return self._unit(self.data.functions[i].direction, -sign(dev * rate),
-                          [lambda z: lam(z) - ref], phase + "-hold", x)
 
     # -- the state machine -----------------------------------------------------------------
     def __call__(self, t: float, x: np.ndarray) -> Command:

@@ -99,12 +99,6 @@ class MFunctionData:
     order: tuple[int, ...]
     selection: str = "max"  # "max" (correction G18) or "priority" (first pair with mu != 0)
     cleanup: tuple[int, ...] = ()  # re-zeroed after every virtual period (protocol item 4)
-    # Functions whose first component the virtual periods must leave where the strategy's own
-    # moves put it: between periods, once it is more than ``hold_margin`` from that value,
-    # its (real) direction brings it back to within ``tol`` (protocol item 4 for a coordinate
-    # the ideal periods return but a vehicle whose driven wheels slip does not).
-    hold: tuple[int, ...] = ()
-    hold_margin: float = 0.0
     step1: str = "sequential"  # e1 one direction at a time, or "simultaneous" with latching
     # The sequential e1 ends a real direction's move once |L_{d_i} V_i| <= max(tol, this * V).
     # Where the L_{d_i} V_i are coupled (moving x_i re-opens the others), an exact sweep is a

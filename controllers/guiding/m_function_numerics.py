@@ -9,7 +9,7 @@ G17), and the stateful bracket motions of one controller, re-timed into its inpu
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -58,7 +58,6 @@ class Compiled:
     pair_Lmu: list[Callable]  # L_{d_j} mu
     pair_sign: list[Callable | None]
     motions: dict[int, BracketMotion]
-    hold_rate: dict[int, Callable] = field(default_factory=dict)  # L_{d_i} lambda_i[0], held i
 
 
 @functools.lru_cache(maxsize=64)
@@ -74,9 +73,6 @@ def _compile_functions(system: DriftFreeSystem, data: MFunctionData) -> tuple:
         LV=[_fn(_grad_dot(e, fields[f.direction], X), X)
             for e, f in zip(V_exprs, data.functions)],
         pair_test=[], pair_score=[], pair_mu=[], pair_Lmu=[], pair_sign=[], motions={},
-        hold_rate={i: _fn(_grad_dot(data.functions[i].components[0],
-                                    fields[data.functions[i].direction], X), X)
-                   for i in data.hold},
     )
     for p in data.pairs:
         dk = fields[data.functions[p.moved].direction]
@@ -93,14 +89,13 @@ def _compile_functions(system: DriftFreeSystem, data: MFunctionData) -> tuple:
         comp.pair_Lmu.append(_fn(_grad_dot(p.mu, dj, X), X))
         comp.pair_sign.append(None if p.excursion_sign is None else _fn(p.excursion_sign, X))
     return (comp.V, comp.V_all, comp.lam, comp.LV, comp.pair_test, comp.pair_score, comp.pair_mu,
-            comp.pair_Lmu, comp.pair_sign, comp.hold_rate)
+            comp.pair_Lmu, comp.pair_sign)
 
 
 def compile_numerics(system: DriftFreeSystem, data: MFunctionData,
                      bounds: InputBounds | None, progress_margin: float = 0.0) -> Compiled:
     """Numeric functions (cached) and fresh, stateful bracket motions for one controller."""
-    *functions, hold_rate = _compile_functions(system, data)
-    comp = Compiled(*functions, motions={}, hold_rate=hold_rate)
+    comp = Compiled(*_compile_functions(system, data), motions={})
     for i, d in enumerate(data.directions):
         if d.motion is not None:
             motion = d.motion
