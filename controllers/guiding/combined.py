@@ -60,7 +60,8 @@ def underwater_m2_data(system: DriftFreeSystem, T: float = 1.0) -> MFunctionData
 
 
 def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
-                    jackknife_margin: float | None = None) -> MFunctionData:
+                    jackknife_margin: float | None = None,
+                    y_compensation: bool = True) -> MFunctionData:
     """Fire truck, two functions + sinusoids (thesis §3.6.2, docs/thesis/models.md#fire_truck):
     direct group ``{g1, g2, [g2,g3]}`` with ``lambda_A = (x1, x2, x5 - x2 x3)``, bracket group with
     ``V_B = (x3^2 + x4^2 + x6^2)/2`` (drive). Pairs (priority): the virtual cab heading then
@@ -97,7 +98,8 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
                             * sp.exp(sp.Abs(x4) / sp.Max(sp.sin(e), 1e-9)))
         cab_sign = sp.Piecewise((-1, sp.And(x4 > 0, h_end > jackknife_margin)), (1, True))
         trailer_sign = x6
-    pairs = (Pair(2, 3, x4, use_test=False, gain=y_gain, excursion_sign=cab_sign),
+    pairs = (Pair(2, 3, x4, use_test=False, gain=y_gain, excursion_sign=cab_sign,
+                  compensate=bool(y_compensation)),
              Pair(0, 3, x6, use_test=False, excursion_sign=trailer_sign))
     return MFunctionData("fire_truck", dirs, fns, pairs, order=(0, 1, 2, 3),
                          selection="priority", cleanup=(0, 1),
@@ -132,7 +134,8 @@ _DATA: dict[str, Callable[..., MFunctionData]] = {
     "trailer_robot": trailer_robot_data,
 }
 
-_MOTION_PARAMS = {"underwater_m2": ("T",), "fire_truck": ("T", "jackknife_margin"),
+_MOTION_PARAMS = {"underwater_m2": ("T",),
+                  "fire_truck": ("T", "jackknife_margin", "y_compensation"),
                   "trailer_robot": ("T", "k1", "k2")}
 
 
@@ -180,7 +183,8 @@ ENTRIES: list[ControllerSpec] = [
                    make_strategy, {**_COMMON, "T": 1.0}),
     ControllerSpec("fire_truck", "guiding", "guiding", "thesis §3.6.2 (3.119)",
                    "two functions + cab heading [g2,g3] by sinusoids on (front steer, drive)",
-                   make_strategy, {**_COMMON, "T": 1.0, "jackknife_margin": None},
+                   make_strategy, {**_COMMON, "T": 1.0, "jackknife_margin": None,
+                                    "y_compensation": True},
                    FIRE_TRUCK_SAMPLED),
     ControllerSpec("trailer_robot", "guiding", "guiding", "thesis §3.6.3 (3.128)-(3.129)",
                    "two functions + [g1,g2], [g1,[g1,g2]] by sinusoids (k1 = 2, k2 = 3)",
