@@ -77,7 +77,15 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
     predicted final ``|h|`` exceeds the margin, 2b turns the cab the other way and 2c drives
     forward; and the rear steering is turned to ``sign(x6)``, from which the trailer pair's 2c
     drives forward (``x6' = -sin(x1 - h) sec(x1) sec(x5) x'``, ``h ~ -x6`` at the impasse) and
-    never with ``x1 ~ h``, where the drive does not turn the trailer."""
+    never with ``x1 ~ h``, where the drive does not turn the trailer.
+
+    ``y_compensation`` (``True``: the thesis' dead-beat bookkeeping of :mod:`m_function`): the
+    y pair's 2c aims at ``y = rho * dlam``, ``rho`` the change of ``y`` per unit cab heading
+    measured over its 2b (and the last 2d), so that 2d's higher-order motion of ``y`` (the
+    bracket ``[[g2,g3],g3] ~ d_4 + d_6``) is compensated in advance. On a sampled vehicle the
+    measured change also holds whatever moved the truck during 2b's periods (the drive's roll
+    on a grade, ``y' = tan(x5) x'``), which 2d does not undo; ``False``: 2c aims at ``y = 0``
+    and the next cycle, re-planned from the measured state, takes what 2d leaves."""
     x1, x2, x3, x4, x5, x6 = system.symbols
     cab_limit, y_gain = 0.4, 2.0
     cab = Direction("[g2,g3]", motion=Sinusoid(m=3, a_input=1, b_input=2, k=1, T=T),
@@ -171,11 +179,15 @@ _COMMON = {"alpha": 10.0, "tol": 1e-9, "eps": 1e-22, "max_cycles": 200, "bounds"
 _SAMPLED_TOLERANCES = {"tol": 5e-3, "eps": 5e-5, "filter_tau": 0.2}
 TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (2.0 / 3.0, 1.0)}
 """Drive <= 0.67 m/s, steering rate <= 1 rad/s: (3.129) re-timed by 1/3, (3.128) by 2/3."""
-FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "jackknife_margin": 1.3}
+FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "jackknife_margin": 1.3,
+                      "y_compensation": False}
 """Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). A Step 2c
 predicted to raise the cab-trailer angle above 1.3 rad is driven forward (``fire_truck_data``):
 a backward 2c leaves the angle close enough to the domain's 90 deg that a few centimetres of
-drift on a slope cross it (docs/robustness/mechanisms.md, the fire truck's jackknife)."""
+drift on a slope cross it (docs/robustness/mechanisms.md, the fire truck's jackknife). The y
+pair's 2c aims at ``y = 0`` (``y_compensation`` off): on a grade the cab periods of 2b roll the
+truck, the 2b-measured change of ``y`` holds the roll, and a 2c aimed at compensating it drives
+the trailer that much farther back (docs/robustness/mechanisms.md)."""
 
 ENTRIES: list[ControllerSpec] = [
     ControllerSpec("underwater_m2", "guiding", "guiding", "thesis §3.6.1 (3.109)",
