@@ -158,3 +158,20 @@ def test_fire_truck_jackknife_margin_turns_the_cab_where_the_backward_2c_would_j
         assert np.sign(trailer_sign) == np.sign(x6)
     thesis = compile_numerics(system, fire_truck_data(system), None)
     assert thesis.pair_sign == [None, None]  # the thesis' strategy: every 2b with +1
+
+
+@pytest.mark.parametrize("compensate", [True, False])
+def test_fire_truck_y_compensation_decides_where_the_y_pairs_2c_ends(compensate):
+    """A 2b during which ``y`` fell by 0.15 while the cab turned by 0.4 (a truck rolling back
+    on a grade, ``y' = tan(x5) x'``): with the compensation the 2c aims at ``y = rho dlam =
+    -0.15`` and goes on through ``y = 0``; without it, the 2c ends at ``y = 0``."""
+    system = systems.get("fire_truck")
+    strategy = make_strategy(system, y_compensation=compensate)
+    p = np.array([0.0, 0.0, 0.0, 0.5, 0.0, 0.0])  # an impasse point: Step 1 has nothing to do
+    strategy.reset(p)
+    assert strategy(0.0, p).phase == "2b"
+    rolled = np.array([0.0, 0.0, -0.5, 0.35, 0.4, 0.0])  # the cab at its excursion 0.4
+    cmd = strategy(10.0, rolled)
+    assert cmd.phase == "2c" and cmd.u[2] < 0.0  # backward: y > 0 at a positive cab heading
+    at_zero = np.array([0.0, 0.0, -1.35, 0.0, 0.4, -0.5])
+    assert strategy(11.0, at_zero).phase == ("2c" if compensate else "2d")
