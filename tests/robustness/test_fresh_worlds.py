@@ -45,7 +45,7 @@ FINDINGS: dict[tuple[str, str], int] = {
     ("fwd_car", "guiding-parallel"): 18,  # docs/robustness/mechanisms.md section 3
     ("fwd_car", "interception"): 8,  # the terrain combination, mechanisms.md "Not done"
     ("trailer_robot", "guiding"): 0,  # mechanisms.md section 2
-    ("fire_truck", "guiding"): 10,  # the jackknife of Step 2c / 2d, mechanisms.md section 2
+    ("fire_truck", "guiding"): 13,  # timeouts of Step 2's cycles, mechanisms.md section 2
 }
 """Parked runs out of N_RUNS measured for the pairs below the target (with 20 runs the target
 needs all 20: 19 of 20 has a Wilson lower bound of 0.76)."""
