@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import sympy as sp
@@ -32,11 +32,15 @@ class RectifiedForm:
         n: state dimension (``m = n - 1`` inputs).
         last_field: ``g_{n-1}(x)`` (only its last two components are nonzero).
         brackets: ``[g_i, g_{n-1}](x)`` for ``i = 1..n-2`` (eq. (2.23)).
+        last_rate: ``x^T g_{n-1}(x)`` (the rate of V along ``g_{n-1}``) as one float.
+        bracket_rates: ``x^T [g_i, g_{n-1}](x)`` for ``i = 1..n-2`` as floats.
     """
 
     n: int
     last_field: Callable[[np.ndarray], np.ndarray]
     brackets: tuple[Callable[[np.ndarray], np.ndarray], ...]
+    last_rate: Callable[[Sequence[float]], float]
+    bracket_rates: tuple[Callable[[Sequence[float]], float], ...]
 
     @classmethod
     def of(cls, system: DriftFreeSystem) -> "RectifiedForm":
@@ -63,10 +67,11 @@ class RectifiedForm:
                 f"{system.name}: not in rectified form (2.5): g{n - 1} must vanish in its first "
                 f"{n - 2} components"
             )
-        brackets = tuple(
-            lie.lambdify_field(lie.bracket(system.fields[i], last, sym), sym) for i in range(n - 2)
-        )
-        return cls(n=n, last_field=lie.lambdify_field(last, sym), brackets=brackets)
+        bracket_fields = [lie.bracket(system.fields[i], last, sym) for i in range(n - 2)]
+        return cls(n=n, last_field=lie.lambdify_field(last, sym),
+                   brackets=tuple(lie.lambdify_field(b, sym) for b in bracket_fields),
+                   last_rate=lie.lambdify_projection(last, sym),
+                   bracket_rates=tuple(lie.lambdify_projection(b, sym) for b in bracket_fields))
 
 
 class RectifiedFormStrategy(StepStrategy):
@@ -100,6 +105,7 @@ class RectifiedFormStrategy(StepStrategy):
         self.n = system.n
         self._names = tuple(f"V{i + 1}" for i in range(self.n - 2))
         self._last_name = f"V{self.n - 1}"
+        self._last_rate = self.form.last_rate
 
     # -- the functions of §2.2 -----------------------------------------------------------
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
@@ -109,17 +115,17 @@ class RectifiedFormStrategy(StepStrategy):
         out["V"] = self.V(x)
         return out
 
-    def V(self, x: np.ndarray) -> float:
+    def V(self, x: np.ndarray | Sequence[float]) -> float:
         """``V = |x|^2 / 2`` (2.8) alone (the value of :meth:`guiding_values`' ``V``)."""
-        return 0.5 * float(np.dot(x, x))
+        return 0.5 * lie.dot(x, x)
 
-    def drive_rate(self, x: np.ndarray) -> float:
+    def drive_rate(self, x: np.ndarray | Sequence[float]) -> float:
         """``L_{g_{n-1}} V = x^T g_{n-1}(x)``."""
-        return float(np.dot(x, self.form.last_field(x)))
+        return self._last_rate(x)
 
-    def bracket_rate(self, i: int, x: np.ndarray) -> float:
+    def bracket_rate(self, i: int, x: np.ndarray | Sequence[float]) -> float:
         """``x^T [g_i, g_{n-1}](x)``: the rate of ``x^T g_{n-1}`` per unit ``u_i`` (2.23)."""
-        return float(np.dot(x, self.form.brackets[i](x)))
+        return self.form.bracket_rates[i](x)
 
     def in_impasse_set(self, x: np.ndarray) -> bool:
         tol = self.practical.impasse_tol

@@ -30,6 +30,8 @@ if TYPE_CHECKING:  # only for type hints: the numerics must not need the catalog
 
 __all__ = [
     "lambdify_field",
+    "lambdify_projection",
+    "dot",
     "field_matrix_function",
     "singular_values_at",
     "rank_at",
@@ -68,6 +70,52 @@ def lambdify_field(f: FieldLike,
         return np.array(fn(*x), dtype=float).reshape(n)
 
     return field_at
+
+
+def dot(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """``a^T b`` of two short vectors in plain floats, with the bits of ``float(np.dot(a, b))``.
+
+    numpy's dot of short float vectors adds the products in order to ``+0`` (a single
+    product it returns as it is, with its sign of zero); the loop here makes the same
+    additions in the same order (``tests/controllers/guiding/test_float_arithmetic.py``
+    compares the bytes).
+    """
+    if isinstance(a, np.ndarray):
+        a = a.tolist()
+    if isinstance(b, np.ndarray):
+        b = b.tolist()
+    if len(a) != len(b):
+        raise ValueError(f"dot of vectors of lengths {len(a)} and {len(b)}")
+    if len(a) == 1:
+        return float(a[0] * b[0])
+    total = 0.0
+    for u, v in zip(a, b):
+        total += u * v
+    return float(total)
+
+
+@functools.lru_cache(maxsize=1024)
+def _scalar_vector_function(f: sp.ImmutableMatrix, symbols: tuple[sp.Symbol, ...]) -> Callable:
+    # The entries of one field as a flat list, printed as in _scalar_matrix_function.
+    return sp.lambdify(symbols, list(f), modules="math")
+
+
+def lambdify_projection(f: FieldLike,
+                        symbols: Sequence[sp.Symbol]) -> Callable[[Sequence[float]], float]:
+    """``x -> x^T f(x)`` (the rate of ``|x|^2 / 2`` along ``f``) as one float, with the bits of
+    ``float(np.dot(x, lambdify_field(f, symbols)(x)))``, without building arrays (for the
+    per-call guards of a sampled loop)."""
+    syms = symbol_tuple(symbols)
+    col = as_field(f, len(syms))
+    fn = _scalar_vector_function(col, syms)
+    n = len(syms)
+
+    def projection_at(x: np.ndarray | Sequence[float]) -> float:
+        if len(x) != n:
+            raise ValueError(f"state must have {n} components, got {len(x)}")
+        return dot(x, fn(*x))
+
+    return projection_at
 
 
 def field_matrix_function(fields: Sequence[FieldLike],
