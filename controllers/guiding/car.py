@@ -343,7 +343,7 @@ class CarParallelParking(_CarStrategy):
     def __call__(self, t: float, x: np.ndarray):
         if self._filter is None:
             return super().__call__(t, x)
-        command = super().__call__(t, self._filter.update(t, x))
+        command = self._decide(t, self._filter.estimate(t, x))
         self._filter.commanded(command)
         return command
 

@@ -106,18 +106,21 @@ class RectifiedFormStrategy(StepStrategy):
         self._names = tuple(f"V{i + 1}" for i in range(self.n - 2))
         self._last_name = f"V{self.n - 1}"
         self._last_rate = self.form.last_rate
+        self._dot = lie.dot_function(self.n)
 
     # -- the functions of §2.2 -----------------------------------------------------------
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
         n = self.n
-        out = {name: 0.5 * float(x[i]) ** 2 for i, name in enumerate(self._names)}
+        out = {}
+        for i, name in enumerate(self._names):
+            out[name] = 0.5 * float(x[i]) ** 2
         out[self._last_name] = 0.5 * float(x[n - 2] ** 2 + x[n - 1] ** 2)
-        out["V"] = self.V(x)
+        out["V"] = 0.5 * self._dot(x, x)
         return out
 
     def V(self, x: np.ndarray | Sequence[float]) -> float:
         """``V = |x|^2 / 2`` (2.8) alone (the value of :meth:`guiding_values`' ``V``)."""
-        return 0.5 * lie.dot(x, x)
+        return 0.5 * self._dot(x, x)
 
     def drive_rate(self, x: np.ndarray | Sequence[float]) -> float:
         """``L_{g_{n-1}} V = x^T g_{n-1}(x)``."""

@@ -190,6 +190,8 @@ class GuardedStep:
 
     def update(self, x: np.ndarray | Sequence[float], tol: float) -> None:
         """Latch off every input whose guard has reached (or crossed) zero."""
+        if not self.latches:
+            return  # no latch values (the list stays empty)
         active = []
         for k, ((index, c), s) in enumerate(zip(self.latches, self.latch_signs)):
             if k not in self.latched:
@@ -213,7 +215,8 @@ class GuardedStep:
     def active_guard_values(self) -> list[float]:
         """The values of :meth:`active_guards` at the state of the last :meth:`update` and
         :meth:`finished` (evaluated there once)."""
-        return self._exit_values + self._latch_values
+        latch_values = self._latch_values
+        return self._exit_values + latch_values if latch_values else self._exit_values
 
     def disturbed(self, x: np.ndarray, tol: float) -> bool:
         if not self.frozen or self.x_start is None:
@@ -352,18 +355,21 @@ class StepStrategy:
         self._done = False
 
     def __call__(self, t: float, x: np.ndarray) -> Command:
-        x = np.asarray(x, dtype=float)
-        # The per-call tests read the state as plain floats (the same values as x's entries);
-        # the program and the steps' records keep arrays.
-        xs = x.tolist()
+        # The per-call tests read the state as plain floats (the same values as x's entries).
+        return self._decide(t, np.asarray(x, dtype=float).tolist())
+
+    def _decide(self, t: float, xs: list[float]) -> Command:
+        """:meth:`__call__` at the state ``xs`` given as a list of floats (the program and the
+        steps' records get arrays of the same values)."""
         self._t = float(t)
         p = self.practical
         tol = p.switch_tol
+        eps = p.eps
         # The guiding functions depend on x alone, which this call does not change.
         values = self.guiding_values(xs)
         V = values["V"]
         for _ in range(10_000):
-            if V <= p.eps or (self._done and V <= DONE_HYSTERESIS * p.eps):
+            if V <= eps or (self._done and V <= DONE_HYSTERESIS * eps):
                 # Remark 2.4: practical termination. A disturbance that pushes V above
                 # DONE_HYSTERESIS * eps restarts at Step 1 (the margin avoids chattering on
                 # measurement noise at the threshold).
@@ -372,21 +378,21 @@ class StepStrategy:
                 u, factor = self._scaled([0.0] * self.system.m, None)
                 return self._emit(t, xs, "done", u, factor, (), values=values)
             self._done = False
-            if self._step is None:
-                self._step = self._next_step(x)
-                continue
             step = self._step
-            if step.disturbed(xs, p.disturbance_tol):
+            if step is None:
+                self._step = self._next_step(np.array(xs))
+                continue
+            if step.frozen and step.disturbed(xs, p.disturbance_tol):
                 if step.restart_on_drift:
                     self.restarts += 1
                     self._program_gen, self._step = None, None
                     continue
                 # Counted per disturbance_tol of drift: the reference moves to the drifted state.
                 self.drifts += 1
-                step.x_start = np.array(x, dtype=float, copy=True)
+                step.x_start = np.array(xs)
             step.update(xs, tol)
             if step.finished(xs, tol):
-                self._step = self._next_step(x)
+                self._step = self._next_step(np.array(xs))
                 continue
             u, factor = self._step_input(step, xs, V)
             return self._emit(t, xs, step.phase, u, factor, step.active_guard_tuple(), step.info,
@@ -424,22 +430,30 @@ class StepStrategy:
         for c, now in zip(guards, values):
             rate = (c(ahead) - now) / dt
             if now * rate < 0.0:
-                tau = min(tau, -now / rate)
+                time_to_zero = -now / rate
+                if time_to_zero < tau:  # min(tau, time_to_zero)
+                    tau = time_to_zero
         if not math.isfinite(tau):
             return 1.0
         p = self.practical
-        return float(min(1.0, max(p.approach_floor, tau / p.approach_time)))
+        # min(1, max(approach_floor, tau / approach_time))
+        s = tau / p.approach_time
+        if not s > p.approach_floor:
+            s = p.approach_floor
+        return s if s < 1.0 else 1.0
 
     def _scaled(self, u: Sequence[float], V: float | None) -> tuple[list[float], float]:
         """``u`` times V (with ``speed_scaling="V"`` and ``V`` given), then scaled into the
         input bounds; and the factor applied."""
         factor = V if V is not None and self.practical.speed_scaling == "V" else 1.0
-        # Plain floats for the 2-6 inputs: the same IEEE products as numpy's, elementwise.
-        u = [v * factor for v in u]
+        # Plain floats for the 2-6 inputs: the same IEEE products as numpy's, elementwise
+        # (a product by 1.0 is the number itself, so it is left out).
+        u = [v * factor for v in u] if factor != 1.0 else list(u)
         if self.bounds is not None:
             s = self.bounds.factor(u)
-            u = [v * s for v in u]
-            factor *= s
+            if s != 1.0:
+                u = [v * s for v in u]
+                factor *= s
         return u, factor
 
     def _step_input(self, step: GuardedStep, xs: list[float], V: float) -> tuple[list[float], float]:
@@ -459,9 +473,9 @@ class StepStrategy:
               guard_values: list[float] | None = None) -> Command:
         """The command of ``phase`` with the input ``u`` already scaled by ``factor``
         (:meth:`_scaled`), then by the approach factor if the practicalities ask;
-        ``values``: ``guiding_values(x)`` if known, ``guard_values``: the ``guards`` at ``x``
-        if known."""
-        diagnostics = dict(self.guiding_values(x) if values is None else values)
+        ``values``: ``guiding_values(x)`` if known (a dict of this call, which becomes the
+        command's diagnostics), ``guard_values``: the ``guards`` at ``x`` if known."""
+        diagnostics = dict(self.guiding_values(x)) if values is None else values
         diagnostics["cycle"] = float(self.cycle)
         p = self.practical
         until = None
@@ -469,7 +483,8 @@ class StepStrategy:
             until = t + p.scale_period
         if p.approach_time is not None and phase != "done":
             s = self._approach_factor(x, u, guards, guard_values)
-            u, factor = [v * s for v in u], factor * s
+            if s != 1.0:
+                u, factor = [v * s for v in u], factor * s
         diagnostics["speed_factor"] = factor
         if info:
             diagnostics.update(info)

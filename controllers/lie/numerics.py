@@ -32,6 +32,7 @@ __all__ = [
     "lambdify_field",
     "lambdify_projection",
     "dot",
+    "dot_function",
     "field_matrix_function",
     "singular_values_at",
     "rank_at",
@@ -72,26 +73,31 @@ def lambdify_field(f: FieldLike,
     return field_at
 
 
-def dot(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
-    """``a^T b`` of two short vectors in plain floats, with the bits of ``float(np.dot(a, b))``.
+@functools.lru_cache(maxsize=64)
+def dot_function(n: int) -> Callable[[Sequence[float], Sequence[float]], float]:
+    """``(a, b) -> a^T b`` for vectors of length ``n`` in plain floats, with the bits of
+    ``float(np.dot(a, b))``, as one generated expression (no loop, no length check).
 
     numpy's dot of short float vectors adds the products in order to ``+0`` (a single
-    product it returns as it is, with its sign of zero); the loop here makes the same
+    product it returns as it is, with its sign of zero); the expression makes the same
     additions in the same order (``tests/controllers/guiding/test_float_arithmetic.py``
     compares the bytes).
     """
-    if isinstance(a, np.ndarray):
-        a = a.tolist()
-    if isinstance(b, np.ndarray):
-        b = b.tolist()
+    if not (isinstance(n, int) and n >= 1):
+        raise ValueError(f"dot_function needs a length n >= 1, got {n!r}")
+    terms = " + ".join(f"a[{i}] * b[{i}]" for i in range(n))
+    body = f"float({terms})" if n == 1 else f"float(0.0 + {terms})"
+    namespace: dict = {}
+    exec(compile(f"def _dot(a, b):\n    return {body}\n", f"<dot of length {n}>", "exec"),
+         namespace)
+    return namespace["_dot"]
+
+
+def dot(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """``a^T b`` of two short vectors in plain floats (:func:`dot_function` of their length)."""
     if len(a) != len(b):
         raise ValueError(f"dot of vectors of lengths {len(a)} and {len(b)}")
-    if len(a) == 1:
-        return float(a[0] * b[0])
-    total = 0.0
-    for u, v in zip(a, b):
-        total += u * v
-    return float(total)
+    return dot_function(len(a))(a, b)
 
 
 @functools.lru_cache(maxsize=1024)
@@ -109,11 +115,12 @@ def lambdify_projection(f: FieldLike,
     col = as_field(f, len(syms))
     fn = _scalar_vector_function(col, syms)
     n = len(syms)
+    dot_n = dot_function(n)
 
     def projection_at(x: np.ndarray | Sequence[float]) -> float:
         if len(x) != n:
             raise ValueError(f"state must have {n} components, got {len(x)}")
-        return dot(x, fn(*x))
+        return dot_n(x, fn(*x))
 
     return projection_at
 
