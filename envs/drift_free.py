@@ -310,12 +310,13 @@ class DriftFreeSystem:
         ``+0``) and ``u`` is finite; otherwise row by row, and numpy's product where a row has
         two nonzero products.
         """
-        if self._euler is None:
-            self._euler = self._euler_function()
-        if self._euler is not False and 0.0 not in x:
+        euler = self._euler
+        if euler is None:
+            euler = self._euler = self._euler_function()
+        if euler is not False and 0.0 not in x:
             total = sum(u)
             if total - total == 0.0:  # every input finite
-                return self._euler(*x, u, h)
+                return euler(*x, u, h)
         out = []
         for xi, row, cols in zip(x, self.G_rows(x), self.G_support):
             if len(cols) == 1 and xi != 0.0:
@@ -332,6 +333,22 @@ class DriftFreeSystem:
                     rate = term
             out.append(xi + h * rate)
         return out
+
+    def euler_steps(self, x: Sequence[float], u: Sequence[float], h: float,
+                    steps: int) -> list[float]:
+        """``steps`` successive :meth:`euler_step` of length ``h`` with the input ``u`` held
+        (the same numbers; the input is tested once for all steps). ``x`` itself for no step."""
+        euler = self._euler
+        if euler is None:
+            euler = self._euler = self._euler_function()
+        total = sum(u)
+        if euler is False or total - total != 0.0:  # no generated step, or an input not finite
+            for _ in range(steps):
+                x = self.euler_step(x, u, h)
+            return x
+        for _ in range(steps):
+            x = euler(*x, u, h) if 0.0 not in x else self.euler_step(x, u, h)
+        return x
 
     def _euler_function(self) -> Callable | bool:
         """The generated step of :meth:`euler_step`, or ``False`` where a row of ``G`` has

@@ -124,9 +124,11 @@ class _CarStrategy(StepStrategy):
 
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
         """(2.85): ``V1 = phi^2/2``, ``V2 = theta^2/2``, ``V3 = (x^2 + y^2)/2``, ``V`` their sum."""
-        V1 = 0.5 * float(x[PHI]) ** 2
-        V2 = 0.5 * float(x[THETA]) ** 2
-        V3 = 0.5 * float(x[X] ** 2 + x[Y] ** 2)
+        # (phi, x, y, theta) as floats (PHI, X, Y, THETA = 0..3)
+        phi, px, py, theta = x.tolist() if isinstance(x, np.ndarray) else x
+        V1 = 0.5 * phi ** 2
+        V2 = 0.5 * theta ** 2
+        V3 = 0.5 * (px ** 2 + py ** 2)
         return {"V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3}
 
     def in_impasse_set(self, x: np.ndarray) -> bool:

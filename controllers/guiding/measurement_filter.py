@@ -73,7 +73,7 @@ class ModelFilter:
 
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
-        self._angles = tuple(i for i, a in enumerate(self.system.angle_mask) if a)
+        self._is_angle = tuple(bool(a) for a in self.system.angle_mask)
         # per sampling interval: (Euler substeps, their length, filter gain); a sampled loop
         # has a handful of intervals (its tick, up to the rounding of the clock)
         self._intervals: dict[float, tuple[int, float, float]] = {}
@@ -103,10 +103,8 @@ class ModelFilter:
         law = command.u
         step = self.system.euler_step
         if command.feedback is None and not callable(law):
-            u = np.asarray(law, dtype=float).tolist()  # the same vector at every step
-            for _ in range(steps):
-                x = step(x, u, h)
-            return x
+            # the same vector at every step
+            return self.system.euler_steps(x, np.asarray(law, dtype=float).tolist(), h, steps)
         # a sinusoid's period gives its input as floats
         values = law.values if type(law) is SinusoidLaw else None
         for j in range(steps):
@@ -134,10 +132,9 @@ class ModelFilter:
         steps, h, k = self._interval(dt) if interval is None else interval
         if self._command is not None and t > t0:
             x = self._predict(x, t0, steps, h)
-        innovation = [yi - p for p, yi in zip(x, ys)]
-        for i in self._angles:
-            innovation[i] = wrap_angle(innovation[i])
-        estimate = [p + k * d for p, d in zip(x, innovation)]
+        # x + k * innovation, the innovation of an angle wrapped
+        estimate = [p + k * (wrap_angle(yi - p) if angle else yi - p)
+                    for p, yi, angle in zip(x, ys, self._is_angle)]
         self._x = estimate
         self._t = float(t)
         return list(estimate)

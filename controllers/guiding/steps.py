@@ -212,6 +212,20 @@ class GuardedStep:
                 return True
         return bool(self.latches) and len(self.latched) == len(self.latches)
 
+    def check(self, x: Sequence[float], tol: float) -> bool:
+        """:meth:`update`, then :meth:`finished`, at ``x`` (one call per tick)."""
+        latches = self.latches
+        if latches:
+            self.update(x, tol)
+        exits = self.exits
+        if len(exits) == 1:
+            value = exits[0](x)
+            self._exit_values = [value]
+            if self.exit_signs[0] * value <= tol:
+                return True
+            return bool(latches) and len(self.latched) == len(latches)
+        return self.finished(x, tol)
+
     def active_guard_values(self) -> list[float]:
         """The values of :meth:`active_guards` at the state of the last :meth:`update` and
         :meth:`finished` (evaluated there once)."""
@@ -294,6 +308,7 @@ class StepStrategy:
         self.system = system
         self.practical = practical
         self.bounds = InputBounds.of(practical.input_bounds, system.m)
+        self._scale_by_V = practical.speed_scaling == "V"
         self._program_gen: Program | None = None
         self._step: GuardedStep | None = None
         self.cycle = 0
@@ -390,13 +405,10 @@ class StepStrategy:
                 # Counted per disturbance_tol of drift: the reference moves to the drifted state.
                 self.drifts += 1
                 step.x_start = np.array(xs)
-            step.update(xs, tol)
-            if step.finished(xs, tol):
+            if step.check(xs, tol):
                 self._step = self._next_step(np.array(xs))
                 continue
-            u, factor = self._step_input(step, xs, V)
-            return self._emit(t, xs, step.phase, u, factor, step.active_guard_tuple(), step.info,
-                              values=values, guard_values=step.active_guard_values())
+            return self._step_command(t, xs, step, V, values)
         raise ControllerFailure(f"{type(self).__name__}: no step with a nonzero guard (stalled)")
 
     def _next_step(self, x: np.ndarray) -> GuardedStep:
@@ -445,7 +457,7 @@ class StepStrategy:
     def _scaled(self, u: Sequence[float], V: float | None) -> tuple[list[float], float]:
         """``u`` times V (with ``speed_scaling="V"`` and ``V`` given), then scaled into the
         input bounds; and the factor applied."""
-        factor = V if V is not None and self.practical.speed_scaling == "V" else 1.0
+        factor = V if V is not None and self._scale_by_V else 1.0
         # Plain floats for the 2-6 inputs: the same IEEE products as numpy's, elementwise
         # (a product by 1.0 is the number itself, so it is left out).
         u = [v * factor for v in u] if factor != 1.0 else list(u)
@@ -459,34 +471,65 @@ class StepStrategy:
     def _step_input(self, step: GuardedStep, xs: list[float], V: float) -> tuple[list[float], float]:
         """The step's input at ``xs`` scaled by :meth:`_scaled`; a step of constant input
         keeps it until its next latch (the same numbers, computed once per phase)."""
-        if step.feedback is not None or self.practical.speed_scaling == "V":
-            return self._scaled(step.input_values(xs), V)
+        u, factor, _ = self._step_input_array(step, xs, V)
+        return u, factor
+
+    def _step_input_array(self, step: GuardedStep, xs: list[float],
+                          V: float) -> tuple[list[float], float, np.ndarray | None]:
+        """:meth:`_step_input` and, for a step of constant input, that input as a read-only
+        array (made once per latch; commands of the step share it)."""
+        if step.feedback is not None or self._scale_by_V:
+            return (*self._scaled(step.input_values(xs), V), None)
         key = len(step.latched)
         cached = step._scaled_input
         if cached is None or cached[0] != key:
-            cached = step._scaled_input = (key, *self._scaled(step.input_values(xs), V))
-        return cached[1], cached[2]
+            u, factor = self._scaled(step.input_values(xs), V)
+            array = np.array(u)
+            array.flags.writeable = False
+            cached = step._scaled_input = (key, u, factor, array)
+        return cached[1], cached[2], cached[3]
+
+    def _step_command(self, t: float, xs: list[float], step: GuardedStep, V: float,
+                      values: dict[str, float]) -> Command:
+        """The command of the running ``step`` at ``xs``: :meth:`_emit` of its input, with the
+        guard values of its last :meth:`GuardedStep.check` (``values``: ``guiding_values(xs)``
+        of this call, which become the diagnostics)."""
+        u, factor, array = self._step_input_array(step, xs, V)
+        guards = step.active_guard_tuple()
+        if self._scale_by_V or self.practical.approach_time is not None:
+            return self._emit(t, xs, step.phase, u, factor, guards, step.info, values=values,
+                              guard_values=step.active_guard_values(), u_array=array)
+        # neither the period of the speed scaling nor an approach factor: the input as it is
+        values["cycle"] = float(self.cycle)
+        values["speed_factor"] = factor
+        if step.info:
+            values.update(step.info)
+        return Command(array if array is not None else np.array(u), step.phase, values, guards)
 
     def _emit(self, t: float, x: Sequence[float], phase: str, u: list[float], factor: float,
               guards: Sequence[Guard], info: dict[str, float] | None = None,
               values: dict[str, float] | None = None,
-              guard_values: list[float] | None = None) -> Command:
+              guard_values: list[float] | None = None,
+              u_array: np.ndarray | None = None) -> Command:
         """The command of ``phase`` with the input ``u`` already scaled by ``factor``
         (:meth:`_scaled`), then by the approach factor if the practicalities ask;
         ``values``: ``guiding_values(x)`` if known (a dict of this call, which becomes the
-        command's diagnostics), ``guard_values``: the ``guards`` at ``x`` if known."""
+        command's diagnostics), ``guard_values``: the ``guards`` at ``x`` if known,
+        ``u_array``: ``u`` as a read-only array if there is one."""
         diagnostics = dict(self.guiding_values(x)) if values is None else values
         diagnostics["cycle"] = float(self.cycle)
         p = self.practical
         until = None
-        if p.speed_scaling == "V" and phase != "done":
-            until = t + p.scale_period
-        if p.approach_time is not None and phase != "done":
-            s = self._approach_factor(x, u, guards, guard_values)
-            if s != 1.0:
-                u, factor = [v * s for v in u], factor * s
+        if phase != "done":
+            if p.speed_scaling == "V":
+                until = t + p.scale_period
+            if p.approach_time is not None:
+                s = self._approach_factor(x, u, guards, guard_values)
+                if s != 1.0:
+                    u, factor, u_array = [v * s for v in u], factor * s, None
         diagnostics["speed_factor"] = factor
         if info:
             diagnostics.update(info)
-        return Command(u=np.array(u), phase=phase, diagnostics=diagnostics, guards=tuple(guards),
-                       until=until)
+        # positional: u, phase, diagnostics, guards, until (the order of Command's fields)
+        return Command(u_array if u_array is not None else np.array(u), phase, diagnostics,
+                       guards if type(guards) is tuple else tuple(guards), until)
