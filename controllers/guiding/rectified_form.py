@@ -105,6 +105,7 @@ class RectifiedFormStrategy(StepStrategy):
         self.n = system.n
         self._names = tuple(f"V{i + 1}" for i in range(self.n - 2))
         self._last_name = f"V{self.n - 1}"
+        self._indexed_names = tuple(enumerate(self._names))
         self._last_rate = self.form.last_rate
         self._dot = lie.dot_function(self.n)
 
@@ -112,7 +113,7 @@ class RectifiedFormStrategy(StepStrategy):
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
         n = self.n
         out = {}
-        for i, name in enumerate(self._names):
+        for i, name in self._indexed_names:
             out[name] = 0.5 * float(x[i]) ** 2
         out[self._last_name] = 0.5 * float(x[n - 2] ** 2 + x[n - 1] ** 2)
         out["V"] = 0.5 * self._dot(x, x)
@@ -155,7 +156,7 @@ class RectifiedFormStrategy(StepStrategy):
                         latches.append((i, _coordinate(i)))
                 if abs(self.drive_rate(x)) > tol:
                     u[m - 1] = -sign(self.drive_rate(x))
-                    latches.append((m - 1, self.drive_rate))
+                    latches.append((m - 1, self._last_rate))  # drive_rate, one call less
                 x = yield GuardedStep("1", u, latches=latches)
             # (V(p) <= eps, "stop if p = 0", is tested by the driver before every step.)
             p = np.array(x, copy=True)
@@ -172,18 +173,18 @@ class RectifiedFormStrategy(StepStrategy):
             V_alpha = self.alpha * self.V(p)
             # Relative form of V = alpha V(p): an absolute switch tolerance would end 2b at
             # once near the set point.
-            alpha_guard = lambda z: 1.0 - self.V(z) / V_alpha
+            alpha_guard = lambda z, V=self.V: 1.0 - V(z) / V_alpha
             info = {"index": float(i + 1), "V_entry": self.V(p)}
             # 2b: raise x_i until x^T g_{n-1} is extremal or V reaches alpha V(p).
             x = yield GuardedStep(
                 "2b", self._unit(i, 1.0),
-                exits=[lambda z, i=i: self.bracket_rate(i, z), alpha_guard],
+                exits=[self.form.bracket_rates[i], alpha_guard],  # bracket_rate(i, .)
                 frozen=others, info=info,
             )
             # 2c: drive V_{n-1} down along g_{n-1} (skipped if x^T g_{n-1} is already 0).
             s = self.drive_rate(x)
             if abs(s) > tol:
-                x = yield GuardedStep("2c", self._unit(m - 1, -sign(s)), exits=[self.drive_rate],
+                x = yield GuardedStep("2c", self._unit(m - 1, -sign(s)), exits=[self._last_rate],
                                       frozen=list(range(n - 2)), info=info)
             # 2d: bring x_i back to zero.
             if abs(x[i]) > tol:

@@ -223,8 +223,11 @@ class GuardedStep:
             self._exit_values = [value]
             if self.exit_signs[0] * value <= tol:
                 return True
-            return bool(latches) and len(self.latched) == len(latches)
-        return self.finished(x, tol)
+        elif exits:
+            return self.finished(x, tol)
+        else:
+            self._exit_values = []
+        return bool(latches) and len(self.latched) == len(latches)
 
     def active_guard_values(self) -> list[float]:
         """The values of :meth:`active_guards` at the state of the last :meth:`update` and
@@ -494,17 +497,37 @@ class StepStrategy:
         """The command of the running ``step`` at ``xs``: :meth:`_emit` of its input, with the
         guard values of its last :meth:`GuardedStep.check` (``values``: ``guiding_values(xs)``
         of this call, which become the diagnostics)."""
-        u, factor, array = self._step_input_array(step, xs, V)
-        guards = step.active_guard_tuple()
-        if self._scale_by_V or self.practical.approach_time is not None:
+        # the step's cached input and guards where they hold (what _step_input_array and
+        # active_guard_tuple return then), without the calls
+        n_latched = len(step.latched)
+        cached = step._scaled_input
+        if (cached is not None and cached[0] == n_latched and step.feedback is None
+                and not self._scale_by_V):
+            u, factor, array = cached[1], cached[2], cached[3]
+        else:
+            u, factor, array = self._step_input_array(step, xs, V)
+        active = step._active
+        guards = (active[1] if active is not None and active[0] == n_latched
+                  else step.active_guard_tuple())
+        if step.phase == "done":  # (no step is named so; _emit treats that phase apart)
             return self._emit(t, xs, step.phase, u, factor, guards, step.info, values=values,
                               guard_values=step.active_guard_values(), u_array=array)
-        # neither the period of the speed scaling nor an approach factor: the input as it is
+        # _emit of a phase other than "done", with its numbers in the same order
+        p = self.practical
         values["cycle"] = float(self.cycle)
+        until = t + p.scale_period if self._scale_by_V else None
+        if p.approach_time is not None:
+            latch_values = step._latch_values  # active_guard_values
+            guard_values = (step._exit_values + latch_values if latch_values
+                            else step._exit_values)
+            s = self._approach_factor(xs, u, guards, guard_values)
+            if s != 1.0:
+                u, factor, array = [v * s for v in u], factor * s, None
         values["speed_factor"] = factor
         if step.info:
             values.update(step.info)
-        return Command(array if array is not None else np.array(u), step.phase, values, guards)
+        return Command(array if array is not None else np.array(u), step.phase, values, guards,
+                       until)
 
     def _emit(self, t: float, x: Sequence[float], phase: str, u: list[float], factor: float,
               guards: Sequence[Guard], info: dict[str, float] | None = None,
