@@ -130,8 +130,14 @@ class ModelFilter:
         dt = t - t0
         interval = self._intervals.get(dt)
         steps, h, k = self._interval(dt) if interval is None else interval
-        if self._command is not None and t > t0:
-            x = self._predict(x, t0, steps, h)
+        command = self._command
+        if command is not None and t > t0:
+            if command.feedback is None and type(command.u) is np.ndarray:
+                # _predict of a constant command (its input the same vector at every step)
+                x = self.system.euler_steps(x, np.asarray(command.u, dtype=float).tolist(), h,
+                                            steps)
+            else:
+                x = self._predict(x, t0, steps, h)
         # x + k * innovation, the innovation of an angle wrapped
         estimate = [p + k * (wrap_angle(yi - p) if angle else yi - p)
                     for p, yi, angle in zip(x, ys, self._is_angle)]

@@ -441,14 +441,23 @@ class StepStrategy:
         ahead = self.system.euler_step(x, u, dt)
         if values is None:
             values = [c(x) for c in guards]
-        tau = math.inf
-        for c, now in zip(guards, values):
-            rate = (c(ahead) - now) / dt
-            if now * rate < 0.0:
-                time_to_zero = -now / rate
-                if time_to_zero < tau:  # min(tau, time_to_zero)
-                    tau = time_to_zero
-        if not math.isfinite(tau):
+        if len(guards) == 1:
+            now = values[0]
+            rate = (guards[0](ahead) - now) / dt
+            if not now * rate < 0.0:
+                return 1.0
+            tau = -now / rate
+        else:
+            tau = math.inf
+            for c, now in zip(guards, values):
+                rate = (c(ahead) - now) / dt
+                if now * rate < 0.0:
+                    time_to_zero = -now / rate
+                    if time_to_zero < tau:  # min(tau, time_to_zero)
+                        tau = time_to_zero
+        # tau > 0 (the product of a guard and its rate is < 0), and not NaN (a NaN time to zero
+        # is never < tau): finite unless no guard is approached or one only at infinite speed
+        if tau == math.inf:
             return 1.0
         p = self.practical
         # min(1, max(approach_floor, tau / approach_time))
