@@ -111,3 +111,86 @@ def test_a_sinusoid_period_gives_its_input_as_floats():
         values = law.values(t)
         assert values == [-1.5 * math.cos(2 * w * s), 0.0, 0.6 * math.sin(w * s)]
         assert law(t).tobytes() == np.array(values).tobytes()
+
+
+def _vectors(rng, n, k):
+    a = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, size=n)
+    b = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, size=n)
+    if k % 2 == 0:
+        b = -a * (1.0 + 1e-12 * rng.normal(size=n))  # cancellation: the order of the sum shows
+    if k % 3 == 0:
+        a[rng.integers(n)] = 0.0
+    if k % 5 == 0:
+        a[rng.integers(n)] = -0.0
+        b[rng.integers(n)] = -0.0
+    return a, b
+
+
+@pytest.mark.parametrize("n", range(1, 9))
+def test_dot_has_the_bits_of_numpys_dot(n):
+    """``lie.dot`` and ``lie.dot_function(n)`` give ``float(np.dot(a, b))`` byte for byte
+    (zeros with their signs included), from lists and from arrays."""
+    from controllers import lie
+
+    dot_n = lie.dot_function(n)
+    rng = np.random.default_rng(2005)
+    for k in range(400):
+        a, b = _vectors(rng, n, k)
+        expected = np.array(float(np.dot(a, b)))
+        for got in (dot_n(a.tolist(), b.tolist()), lie.dot(a.tolist(), b.tolist()),
+                    lie.dot(a, b)):
+            assert type(got) is float
+            assert np.array(got).tobytes() == expected.tobytes()
+    with pytest.raises(ValueError, match="lengths"):
+        lie.dot([1.0] * n, [1.0] * (n + 1))
+
+
+@pytest.mark.parametrize("name", ["unicycle", "fwd_car_extension"])
+def test_projection_matches_the_dot_with_the_lambdified_field(name):
+    """``x^T f(x)`` of ``lie.lambdify_projection`` is ``np.dot(x, lambdify_field(f)(x))`` for the
+    rectified form's last field and brackets (the guards of the thesis §2.3 strategy)."""
+    from controllers import lie
+    from controllers.guiding.car import extension_system
+    from controllers.guiding.rectified_form import RectifiedForm
+
+    system = extension_system() if name == "fwd_car_extension" else systems.get(name)
+    sym = system.symbols
+    last = system.fields[-1]
+    fields = [last] + [lie.bracket(g, last, sym) for g in system.fields[:-1]]
+    form = RectifiedForm.of(system)
+    rng = np.random.default_rng(2006)
+    for f in fields:
+        projection = lie.lambdify_projection(f, sym)
+        field_at = lie.lambdify_field(f, sym)
+        for k in range(300):
+            x = rng.normal(size=system.n) * 2.0
+            if k % 4 == 0:
+                x[rng.integers(system.n)] = -0.0
+            expected = np.array(float(np.dot(x, field_at(x))))
+            for got in (projection(x.tolist()), projection(x)):
+                assert np.array(got).tobytes() == expected.tobytes()
+    x = rng.normal(size=system.n)
+    assert form.last_rate(x) == float(np.dot(x, form.last_field(x)))
+    assert [r(x) for r in form.bracket_rates] == [float(np.dot(x, b(x))) for b in form.brackets]
+
+
+@pytest.mark.parametrize("name", ["unicycle", "fwd_car", "trailer_robot", "brockett"])
+def test_euler_steps_are_euler_step_repeated(name):
+    """The held-input steps of the filter's prediction are the single steps repeated, with a
+    zero component met along the way and a non-finite input (the slow paths) included."""
+    system = systems.get(name)
+    rng = np.random.default_rng(2007)
+    for k in range(100):
+        x = (rng.normal(size=system.n) * 0.5).tolist()
+        if k % 5 == 0:
+            x[rng.integers(system.n)] = 0.0
+        u = _inputs(rng, system.m, k).tolist()
+        steps = 1 + k % 3
+        if k % 17 == 0:
+            u[0], steps = math.inf, 1  # (a second step would meet cos(inf))
+        expected = x
+        for _ in range(steps):
+            expected = system.euler_step(expected, u, 0.005)
+        got = system.euler_steps(x, u, 0.005, steps)
+        assert np.array(got).tobytes() == np.array(expected).tobytes()
+    assert system.euler_steps([0.1] * system.n, [0.0] * system.m, 0.005, 0) == [0.1] * system.n
