@@ -380,7 +380,11 @@ class CarParallelParking(_CarStrategy):
         error = phi_ref - float(z[PHI])
         if abs(error) <= self.practical.switch_tol:
             return 0.0
-        return max(-1.0, min(1.0, self.ARC_GAIN * error))
+        rate = self.ARC_GAIN * error
+        # max(-1, min(1, rate)) as comparisons (a NaN rate gives 1, as min(1, nan) does)
+        if not rate < 1.0:
+            return 1.0
+        return rate if rate > -1.0 else -1.0
 
     def _heading_feedback(self, v2: float):
         """Step 6 input at ``x``: ``v2`` with the steering holding ``theta`` at 0.

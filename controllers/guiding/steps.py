@@ -26,6 +26,7 @@ from envs.control import Command, ControllerFailure
 from envs.drift_free import DriftFreeSystem
 
 Guard = Callable[[np.ndarray], float]
+_FLOAT = np.dtype(float)
 
 SPEED_SCALINGS = ("none", "V")
 DONE_HYSTERESIS = 2.0
@@ -374,7 +375,9 @@ class StepStrategy:
 
     def __call__(self, t: float, x: np.ndarray) -> Command:
         # The per-call tests read the state as plain floats (the same values as x's entries).
-        return self._decide(t, np.asarray(x, dtype=float).tolist())
+        if type(x) is not np.ndarray or x.dtype is not _FLOAT:
+            x = np.asarray(x, dtype=float)
+        return self._decide(t, x.tolist())
 
     def _decide(self, t: float, xs: list[float]) -> Command:
         """:meth:`__call__` at the state ``xs`` given as a list of floats (the program and the
