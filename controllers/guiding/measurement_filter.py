@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -35,6 +35,18 @@ __all__ = ["ModelFilter", "filter_gain", "noise_ratio"]
 
 _SUBSTEP = 0.005
 """Longest Euler step [s] of the prediction between two calls."""
+
+
+def _relaxation(is_angle: tuple[bool, ...]) -> Callable[[Sequence[float], Sequence[float], float],
+                                                        list[float]]:
+    """``(x, y, k) -> x + k (y - x)`` componentwise, the innovation ``y - x`` of an angle
+    wrapped (``is_angle``), as one generated expression per component."""
+    parts = [f"x[{i}] + k * _wrap(y[{i}] - x[{i}])" if angle else f"x[{i}] + k * (y[{i}] - x[{i}])"
+             for i, angle in enumerate(is_angle)]
+    namespace = {"_wrap": wrap_angle}
+    exec(compile(f"def _relax(x, y, k):\n    return [{', '.join(parts)}]\n",
+                 "<filter relaxation>", "exec"), namespace)
+    return namespace["_relax"]
 
 
 def filter_gain(dt: float, tau: float) -> float:
@@ -73,7 +85,7 @@ class ModelFilter:
 
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
-        self._is_angle = tuple(bool(a) for a in self.system.angle_mask)
+        self._relax = _relaxation(tuple(bool(a) for a in self.system.angle_mask))
         # per sampling interval: (Euler substeps, their length, filter gain); a sampled loop
         # has a handful of intervals (its tick, up to the rounding of the clock)
         self._intervals: dict[float, tuple[int, float, float]] = {}
@@ -138,9 +150,7 @@ class ModelFilter:
                                             steps)
             else:
                 x = self._predict(x, t0, steps, h)
-        # x + k * innovation, the innovation of an angle wrapped
-        estimate = [p + k * (wrap_angle(yi - p) if angle else yi - p)
-                    for p, yi, angle in zip(x, ys, self._is_angle)]
+        estimate = self._relax(x, ys, k)
         self._x = estimate
         self._t = float(t)
         return list(estimate)
