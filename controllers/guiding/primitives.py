@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import truediv
 from typing import Sequence
 
 import numpy as np
@@ -81,14 +82,13 @@ class InputBounds:
     def factor(self, u: np.ndarray) -> float:
         """The scaling factor ``s in (0, 1]`` that brings ``u`` within the bounds."""
         # max |u_i| / limit_i in plain floats; a NaN ratio propagates, as numpy's max does
-        # (the ratios are >= 0, so the largest from 0 is the maximum).
-        ratio = 0.0
-        for v, limit in zip(u.tolist() if isinstance(u, np.ndarray) else u, self.limits):
-            r = abs(v) / limit
-            if r != r:
-                return math.nan
-            if r > ratio:
-                ratio = r
+        # (the ratios are >= 0, so their sum is NaN exactly when one is).
+        ratios = list(map(truediv, map(abs, u.tolist() if isinstance(u, np.ndarray) else u),
+                          self.limits))
+        total = sum(ratios)
+        if total != total:
+            return math.nan
+        ratio = max(ratios)
         return 1.0 if ratio <= 1.0 else float(1.0 / ratio)
 
     def scale(self, u: np.ndarray) -> tuple[np.ndarray, float]:

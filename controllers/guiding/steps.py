@@ -265,7 +265,7 @@ class GuardedStep:
     def input_values(self, x: Sequence[float]) -> list[float]:
         """:meth:`input` as plain floats (``x``: the state as a sequence of floats)."""
         source = self.u if self.feedback is None else self.feedback(x)
-        u = source.tolist() if isinstance(source, np.ndarray) else [float(v) for v in source]
+        u = source.tolist() if isinstance(source, np.ndarray) else list(map(float, source))
         for k in self.latched:
             u[self.latches[k][0]] = 0.0
         return u
@@ -513,8 +513,10 @@ class StepStrategy:
         # active_guard_tuple return then), without the calls
         n_latched = len(step.latched)
         cached = step._scaled_input
-        if (cached is not None and cached[0] == n_latched and step.feedback is None
-                and not self._scale_by_V):
+        if step.feedback is not None or self._scale_by_V:
+            u, factor = self._scaled(step.input_values(xs), V)
+            array = None
+        elif cached is not None and cached[0] == n_latched:
             u, factor, array = cached[1], cached[2], cached[3]
         else:
             u, factor, array = self._step_input_array(step, xs, V)
