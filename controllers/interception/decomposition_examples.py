@@ -16,6 +16,7 @@ Nothing here runs a controller; ``decomposition`` builds them from these records
 
 from __future__ import annotations
 
+import functools
 import math
 
 from dataclasses import dataclass, field, replace
@@ -67,9 +68,25 @@ class Ordering:
 
     def to_vehicle_input(self, u4: np.ndarray) -> np.ndarray:
         """Vehicle inputs from Chapter-4 inputs: ``u[inputs[i]] = u4[i]``."""
-        u = np.empty(len(self.inputs))
-        u[list(self.inputs)] = u4
-        return u
+        m = len(self.inputs)
+        arr = np.asarray(u4, dtype=float)
+        if arr.shape != (m,):
+            u = np.empty(m)
+            u[list(self.inputs)] = u4  # numpy's broadcasting, or its error
+            return u
+        # per tick: a copy (identity ordering) or the permutation on plain floats, the same
+        # numbers as the indexed assignment into an empty array
+        if self._inputs_in_order:
+            return arr.copy()
+        values = arr.tolist()
+        out = [0.0] * m
+        for i, j in enumerate(self.inputs):
+            out[j] = values[i]
+        return np.array(out)
+
+    @functools.cached_property
+    def _inputs_in_order(self) -> bool:
+        return self.inputs == tuple(range(len(self.inputs)))
 
     def chapter4_fields(self, fields: Sequence[sp.Matrix],
                         symbols: Sequence[sp.Symbol]) -> tuple[tuple[sp.Matrix, ...],
