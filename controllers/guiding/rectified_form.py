@@ -111,11 +111,13 @@ class RectifiedFormStrategy(StepStrategy):
 
     # -- the functions of §2.2 -----------------------------------------------------------
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
+        if isinstance(x, np.ndarray):
+            x = x.tolist()  # the state as floats
         n = self.n
         out = {}
         for i, name in self._indexed_names:
-            out[name] = 0.5 * float(x[i]) ** 2
-        out[self._last_name] = 0.5 * float(x[n - 2] ** 2 + x[n - 1] ** 2)
+            out[name] = 0.5 * x[i] ** 2
+        out[self._last_name] = 0.5 * (x[n - 2] ** 2 + x[n - 1] ** 2)
         out["V"] = 0.5 * self._dot(x, x)
         return out
 

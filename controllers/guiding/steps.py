@@ -313,6 +313,7 @@ class StepStrategy:
         self.practical = practical
         self.bounds = InputBounds.of(practical.input_bounds, system.m)
         self._scale_by_V = practical.speed_scaling == "V"
+        self._done_input: tuple[np.ndarray, float] | None = None
         self._program_gen: Program | None = None
         self._step: GuardedStep | None = None
         self.cycle = 0
@@ -396,8 +397,7 @@ class StepStrategy:
                 # measurement noise at the threshold).
                 self._done = True
                 self._program_gen, self._step = None, None
-                u, factor = self._scaled([0.0] * self.system.m, None)
-                return self._emit(t, xs, "done", u, factor, (), values=values)
+                return self._done_command(values)
             self._done = False
             step = self._step
             if step is None:
@@ -542,6 +542,19 @@ class StepStrategy:
             values.update(step.info)
         return Command(array if array is not None else np.array(u), step.phase, values, guards,
                        until)
+
+    def _done_command(self, values: dict[str, float]) -> Command:
+        """:meth:`_emit` of phase ``"done"``: the zero input (scaled by :meth:`_scaled`, made
+        once as a read-only array), no guards, ``values`` of this call as the diagnostics."""
+        done = self._done_input
+        if done is None:
+            u, factor = self._scaled([0.0] * self.system.m, None)
+            array = np.array(u)
+            array.flags.writeable = False
+            done = self._done_input = (array, factor)
+        values["cycle"] = float(self.cycle)
+        values["speed_factor"] = done[1]
+        return Command(done[0], "done", values, ())
 
     def _emit(self, t: float, x: Sequence[float], phase: str, u: list[float], factor: float,
               guards: Sequence[Guard], info: dict[str, float] | None = None,

@@ -85,12 +85,16 @@ def dot_function(n: int) -> Callable[[Sequence[float], Sequence[float]], float]:
     """
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"dot_function needs a length n >= 1, got {n!r}")
-    terms = " + ".join(f"a[{i}] * b[{i}]" for i in range(n))
-    body = f"float({terms})" if n == 1 else f"float(0.0 + {terms})"
     namespace: dict = {}
-    exec(compile(f"def _dot(a, b):\n    return {body}\n", f"<dot of length {n}>", "exec"),
-         namespace)
+    exec(compile(f"def _dot(a, b):\n    return {_dot_expression(n, 'a', 'b')}\n",
+                 f"<dot of length {n}>", "exec"), namespace)
     return namespace["_dot"]
+
+
+def _dot_expression(n: int, a: str, b: str) -> str:
+    """The source of :func:`dot_function`'s expression for the sequences named ``a``, ``b``."""
+    terms = " + ".join(f"{a}[{i}] * {b}[{i}]" for i in range(n))
+    return f"float({terms})" if n == 1 else f"float(0.0 + {terms})"
 
 
 def dot(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
@@ -115,14 +119,15 @@ def lambdify_projection(f: FieldLike,
     col = as_field(f, len(syms))
     fn = _scalar_vector_function(col, syms)
     n = len(syms)
-    dot_n = dot_function(n)
-
-    def projection_at(x: np.ndarray | Sequence[float]) -> float:
-        if len(x) != n:
-            raise ValueError(f"state must have {n} components, got {len(x)}")
-        return dot_n(x, fn(*x))
-
-    return projection_at
+    # x^T f(x) as dot_function's expression over x and the entries of f at x, in one function
+    source = (f"def projection_at(x):\n"
+              f"    if len(x) != {n}:\n"
+              f"        raise ValueError(f'state must have {n} components, got {{len(x)}}')\n"
+              f"    f = _field(*x)\n"
+              f"    return {_dot_expression(n, 'x', 'f')}\n")
+    namespace: dict = {"_field": fn}
+    exec(compile(source, "<projection on a field>", "exec"), namespace)
+    return namespace["projection_at"]
 
 
 def field_matrix_function(fields: Sequence[FieldLike],
