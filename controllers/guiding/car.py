@@ -124,9 +124,11 @@ class _CarStrategy(StepStrategy):
 
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
         """(2.85): ``V1 = phi^2/2``, ``V2 = theta^2/2``, ``V3 = (x^2 + y^2)/2``, ``V`` their sum."""
-        V1 = 0.5 * float(x[PHI]) ** 2
-        V2 = 0.5 * float(x[THETA]) ** 2
-        V3 = 0.5 * float(x[X] ** 2 + x[Y] ** 2)
+        # (phi, x, y, theta) as floats (PHI, X, Y, THETA = 0..3)
+        phi, px, py, theta = x.tolist() if isinstance(x, np.ndarray) else x
+        V1 = 0.5 * phi ** 2
+        V2 = 0.5 * theta ** 2
+        V3 = 0.5 * (px ** 2 + py ** 2)
         return {"V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3}
 
     def in_impasse_set(self, x: np.ndarray) -> bool:
@@ -343,7 +345,7 @@ class CarParallelParking(_CarStrategy):
     def __call__(self, t: float, x: np.ndarray):
         if self._filter is None:
             return super().__call__(t, x)
-        command = super().__call__(t, self._filter.update(t, x))
+        command = self._decide(t, self._filter.estimate(t, x))
         self._filter.commanded(command)
         return command
 
@@ -378,7 +380,11 @@ class CarParallelParking(_CarStrategy):
         error = phi_ref - float(z[PHI])
         if abs(error) <= self.practical.switch_tol:
             return 0.0
-        return max(-1.0, min(1.0, self.ARC_GAIN * error))
+        rate = self.ARC_GAIN * error
+        # max(-1, min(1, rate)) as comparisons (a NaN rate gives 1, as min(1, nan) does)
+        if not rate < 1.0:
+            return 1.0
+        return rate if rate > -1.0 else -1.0
 
     def _heading_feedback(self, v2: float):
         """Step 6 input at ``x``: ``v2`` with the steering holding ``theta`` at 0.

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -35,6 +35,18 @@ __all__ = ["ModelFilter", "filter_gain", "noise_ratio"]
 
 _SUBSTEP = 0.005
 """Longest Euler step [s] of the prediction between two calls."""
+
+
+def _relaxation(is_angle: tuple[bool, ...]) -> Callable[[Sequence[float], Sequence[float], float],
+                                                        list[float]]:
+    """``(x, y, k) -> x + k (y - x)`` componentwise, the innovation ``y - x`` of an angle
+    wrapped (``is_angle``), as one generated expression per component."""
+    parts = [f"x[{i}] + k * _wrap(y[{i}] - x[{i}])" if angle else f"x[{i}] + k * (y[{i}] - x[{i}])"
+             for i, angle in enumerate(is_angle)]
+    namespace = {"_wrap": wrap_angle}
+    exec(compile(f"def _relax(x, y, k):\n    return [{', '.join(parts)}]\n",
+                 "<filter relaxation>", "exec"), namespace)
+    return namespace["_relax"]
 
 
 def filter_gain(dt: float, tau: float) -> float:
@@ -73,7 +85,7 @@ class ModelFilter:
 
     def __post_init__(self) -> None:
         filter_gain(0.0, self.tau)  # validates tau
-        self._angles = tuple(i for i, a in enumerate(self.system.angle_mask) if a)
+        self._relax = _relaxation(tuple(bool(a) for a in self.system.angle_mask))
         # per sampling interval: (Euler substeps, their length, filter gain); a sampled loop
         # has a handful of intervals (its tick, up to the rounding of the clock)
         self._intervals: dict[float, tuple[int, float, float]] = {}
@@ -103,10 +115,8 @@ class ModelFilter:
         law = command.u
         step = self.system.euler_step
         if command.feedback is None and not callable(law):
-            u = np.asarray(law, dtype=float).tolist()  # the same vector at every step
-            for _ in range(steps):
-                x = step(x, u, h)
-            return x
+            # the same vector at every step
+            return self.system.euler_steps(x, np.asarray(law, dtype=float).tolist(), h, steps)
         # a sinusoid's period gives its input as floats
         values = law.values if type(law) is SinusoidLaw else None
         for j in range(steps):
@@ -132,12 +142,15 @@ class ModelFilter:
         dt = t - t0
         interval = self._intervals.get(dt)
         steps, h, k = self._interval(dt) if interval is None else interval
-        if self._command is not None and t > t0:
-            x = self._predict(x, t0, steps, h)
-        innovation = [yi - p for p, yi in zip(x, ys)]
-        for i in self._angles:
-            innovation[i] = wrap_angle(innovation[i])
-        estimate = [p + k * d for p, d in zip(x, innovation)]
+        command = self._command
+        if command is not None and t > t0:
+            if command.feedback is None and type(command.u) is np.ndarray:
+                # _predict of a constant command (its input the same vector at every step)
+                x = self.system.euler_steps(x, np.asarray(command.u, dtype=float).tolist(), h,
+                                            steps)
+            else:
+                x = self._predict(x, t0, steps, h)
+        estimate = self._relax(x, ys, k)
         self._x = estimate
         self._t = float(t)
         return list(estimate)

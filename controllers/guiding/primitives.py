@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import truediv
 from typing import Sequence
 
 import numpy as np
@@ -82,8 +83,8 @@ class InputBounds:
         """The scaling factor ``s in (0, 1]`` that brings ``u`` within the bounds."""
         # max |u_i| / limit_i in plain floats; a NaN ratio propagates, as numpy's max does
         # (the ratios are >= 0, so their sum is NaN exactly when one is).
-        ratios = [abs(v) / limit for v, limit in
-                  zip(u.tolist() if isinstance(u, np.ndarray) else u, self.limits)]
+        ratios = list(map(truediv, map(abs, u.tolist() if isinstance(u, np.ndarray) else u),
+                          self.limits))
         total = sum(ratios)
         if total != total:
             return math.nan

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import sympy as sp
@@ -32,11 +32,15 @@ class RectifiedForm:
         n: state dimension (``m = n - 1`` inputs).
         last_field: ``g_{n-1}(x)`` (only its last two components are nonzero).
         brackets: ``[g_i, g_{n-1}](x)`` for ``i = 1..n-2`` (eq. (2.23)).
+        last_rate: ``x^T g_{n-1}(x)`` (the rate of V along ``g_{n-1}``) as one float.
+        bracket_rates: ``x^T [g_i, g_{n-1}](x)`` for ``i = 1..n-2`` as floats.
     """
 
     n: int
     last_field: Callable[[np.ndarray], np.ndarray]
     brackets: tuple[Callable[[np.ndarray], np.ndarray], ...]
+    last_rate: Callable[[Sequence[float]], float]
+    bracket_rates: tuple[Callable[[Sequence[float]], float], ...]
 
     @classmethod
     def of(cls, system: DriftFreeSystem) -> "RectifiedForm":
@@ -63,10 +67,11 @@ class RectifiedForm:
                 f"{system.name}: not in rectified form (2.5): g{n - 1} must vanish in its first "
                 f"{n - 2} components"
             )
-        brackets = tuple(
-            lie.lambdify_field(lie.bracket(system.fields[i], last, sym), sym) for i in range(n - 2)
-        )
-        return cls(n=n, last_field=lie.lambdify_field(last, sym), brackets=brackets)
+        bracket_fields = [lie.bracket(system.fields[i], last, sym) for i in range(n - 2)]
+        return cls(n=n, last_field=lie.lambdify_field(last, sym),
+                   brackets=tuple(lie.lambdify_field(b, sym) for b in bracket_fields),
+                   last_rate=lie.lambdify_projection(last, sym),
+                   bracket_rates=tuple(lie.lambdify_projection(b, sym) for b in bracket_fields))
 
 
 class RectifiedFormStrategy(StepStrategy):
@@ -100,26 +105,33 @@ class RectifiedFormStrategy(StepStrategy):
         self.n = system.n
         self._names = tuple(f"V{i + 1}" for i in range(self.n - 2))
         self._last_name = f"V{self.n - 1}"
+        self._indexed_names = tuple(enumerate(self._names))
+        self._last_rate = self.form.last_rate
+        self._dot = lie.dot_function(self.n)
 
     # -- the functions of §2.2 -----------------------------------------------------------
     def guiding_values(self, x: np.ndarray) -> dict[str, float]:
+        if isinstance(x, np.ndarray):
+            x = x.tolist()  # the state as floats
         n = self.n
-        out = {name: 0.5 * float(x[i]) ** 2 for i, name in enumerate(self._names)}
-        out[self._last_name] = 0.5 * float(x[n - 2] ** 2 + x[n - 1] ** 2)
-        out["V"] = self.V(x)
+        out = {}
+        for i, name in self._indexed_names:
+            out[name] = 0.5 * x[i] ** 2
+        out[self._last_name] = 0.5 * (x[n - 2] ** 2 + x[n - 1] ** 2)
+        out["V"] = 0.5 * self._dot(x, x)
         return out
 
-    def V(self, x: np.ndarray) -> float:
+    def V(self, x: np.ndarray | Sequence[float]) -> float:
         """``V = |x|^2 / 2`` (2.8) alone (the value of :meth:`guiding_values`' ``V``)."""
-        return 0.5 * float(np.dot(x, x))
+        return 0.5 * self._dot(x, x)
 
-    def drive_rate(self, x: np.ndarray) -> float:
+    def drive_rate(self, x: np.ndarray | Sequence[float]) -> float:
         """``L_{g_{n-1}} V = x^T g_{n-1}(x)``."""
-        return float(np.dot(x, self.form.last_field(x)))
+        return self._last_rate(x)
 
-    def bracket_rate(self, i: int, x: np.ndarray) -> float:
+    def bracket_rate(self, i: int, x: np.ndarray | Sequence[float]) -> float:
         """``x^T [g_i, g_{n-1}](x)``: the rate of ``x^T g_{n-1}`` per unit ``u_i`` (2.23)."""
-        return float(np.dot(x, self.form.brackets[i](x)))
+        return self.form.bracket_rates[i](x)
 
     def in_impasse_set(self, x: np.ndarray) -> bool:
         tol = self.practical.impasse_tol
@@ -146,7 +158,7 @@ class RectifiedFormStrategy(StepStrategy):
                         latches.append((i, _coordinate(i)))
                 if abs(self.drive_rate(x)) > tol:
                     u[m - 1] = -sign(self.drive_rate(x))
-                    latches.append((m - 1, self.drive_rate))
+                    latches.append((m - 1, self._last_rate))  # drive_rate, one call less
                 x = yield GuardedStep("1", u, latches=latches)
             # (V(p) <= eps, "stop if p = 0", is tested by the driver before every step.)
             p = np.array(x, copy=True)
@@ -163,18 +175,18 @@ class RectifiedFormStrategy(StepStrategy):
             V_alpha = self.alpha * self.V(p)
             # Relative form of V = alpha V(p): an absolute switch tolerance would end 2b at
             # once near the set point.
-            alpha_guard = lambda z: 1.0 - self.V(z) / V_alpha
+            alpha_guard = lambda z, V=self.V: 1.0 - V(z) / V_alpha
             info = {"index": float(i + 1), "V_entry": self.V(p)}
             # 2b: raise x_i until x^T g_{n-1} is extremal or V reaches alpha V(p).
             x = yield GuardedStep(
                 "2b", self._unit(i, 1.0),
-                exits=[lambda z, i=i: self.bracket_rate(i, z), alpha_guard],
+                exits=[self.form.bracket_rates[i], alpha_guard],  # bracket_rate(i, .)
                 frozen=others, info=info,
             )
             # 2c: drive V_{n-1} down along g_{n-1} (skipped if x^T g_{n-1} is already 0).
             s = self.drive_rate(x)
             if abs(s) > tol:
-                x = yield GuardedStep("2c", self._unit(m - 1, -sign(s)), exits=[self.drive_rate],
+                x = yield GuardedStep("2c", self._unit(m - 1, -sign(s)), exits=[self._last_rate],
                                       frozen=list(range(n - 2)), info=info)
             # 2d: bring x_i back to zero.
             if abs(x[i]) > tol:

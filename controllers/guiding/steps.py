@@ -26,6 +26,7 @@ from envs.control import Command, ControllerFailure
 from envs.drift_free import DriftFreeSystem
 
 Guard = Callable[[np.ndarray], float]
+_FLOAT = np.dtype(float)
 
 SPEED_SCALINGS = ("none", "V")
 DONE_HYSTERESIS = 2.0
@@ -190,6 +191,8 @@ class GuardedStep:
 
     def update(self, x: np.ndarray | Sequence[float], tol: float) -> None:
         """Latch off every input whose guard has reached (or crossed) zero."""
+        if not self.latches:
+            return  # no latch values (the list stays empty)
         active = []
         for k, ((index, c), s) in enumerate(zip(self.latches, self.latch_signs)):
             if k not in self.latched:
@@ -210,10 +213,28 @@ class GuardedStep:
                 return True
         return bool(self.latches) and len(self.latched) == len(self.latches)
 
+    def check(self, x: Sequence[float], tol: float) -> bool:
+        """:meth:`update`, then :meth:`finished`, at ``x`` (one call per tick)."""
+        latches = self.latches
+        if latches:
+            self.update(x, tol)
+        exits = self.exits
+        if len(exits) == 1:
+            value = exits[0](x)
+            self._exit_values = [value]
+            if self.exit_signs[0] * value <= tol:
+                return True
+        elif exits:
+            return self.finished(x, tol)
+        else:
+            self._exit_values = []
+        return bool(latches) and len(self.latched) == len(latches)
+
     def active_guard_values(self) -> list[float]:
         """The values of :meth:`active_guards` at the state of the last :meth:`update` and
         :meth:`finished` (evaluated there once)."""
-        return self._exit_values + self._latch_values
+        latch_values = self._latch_values
+        return self._exit_values + latch_values if latch_values else self._exit_values
 
     def disturbed(self, x: np.ndarray, tol: float) -> bool:
         if not self.frozen or self.x_start is None:
@@ -244,7 +265,7 @@ class GuardedStep:
     def input_values(self, x: Sequence[float]) -> list[float]:
         """:meth:`input` as plain floats (``x``: the state as a sequence of floats)."""
         source = self.u if self.feedback is None else self.feedback(x)
-        u = source.tolist() if isinstance(source, np.ndarray) else [float(v) for v in source]
+        u = source.tolist() if isinstance(source, np.ndarray) else list(map(float, source))
         for k in self.latched:
             u[self.latches[k][0]] = 0.0
         return u
@@ -291,6 +312,8 @@ class StepStrategy:
         self.system = system
         self.practical = practical
         self.bounds = InputBounds.of(practical.input_bounds, system.m)
+        self._scale_by_V = practical.speed_scaling == "V"
+        self._done_input: tuple[np.ndarray, float] | None = None
         self._program_gen: Program | None = None
         self._step: GuardedStep | None = None
         self.cycle = 0
@@ -352,45 +375,46 @@ class StepStrategy:
         self._done = False
 
     def __call__(self, t: float, x: np.ndarray) -> Command:
-        x = np.asarray(x, dtype=float)
-        # The per-call tests read the state as plain floats (the same values as x's entries);
-        # the program and the steps' records keep arrays.
-        xs = x.tolist()
+        # The per-call tests read the state as plain floats (the same values as x's entries).
+        if type(x) is not np.ndarray or x.dtype is not _FLOAT:
+            x = np.asarray(x, dtype=float)
+        return self._decide(t, x.tolist())
+
+    def _decide(self, t: float, xs: list[float]) -> Command:
+        """:meth:`__call__` at the state ``xs`` given as a list of floats (the program and the
+        steps' records get arrays of the same values)."""
         self._t = float(t)
         p = self.practical
         tol = p.switch_tol
+        eps = p.eps
         # The guiding functions depend on x alone, which this call does not change.
         values = self.guiding_values(xs)
         V = values["V"]
         for _ in range(10_000):
-            if V <= p.eps or (self._done and V <= DONE_HYSTERESIS * p.eps):
+            if V <= eps or (self._done and V <= DONE_HYSTERESIS * eps):
                 # Remark 2.4: practical termination. A disturbance that pushes V above
                 # DONE_HYSTERESIS * eps restarts at Step 1 (the margin avoids chattering on
                 # measurement noise at the threshold).
                 self._done = True
                 self._program_gen, self._step = None, None
-                u, factor = self._scaled([0.0] * self.system.m, None)
-                return self._emit(t, xs, "done", u, factor, (), values=values)
+                return self._done_command(values)
             self._done = False
-            if self._step is None:
-                self._step = self._next_step(x)
-                continue
             step = self._step
-            if step.disturbed(xs, p.disturbance_tol):
+            if step is None:
+                self._step = self._next_step(np.array(xs))
+                continue
+            if step.frozen and step.disturbed(xs, p.disturbance_tol):
                 if step.restart_on_drift:
                     self.restarts += 1
                     self._program_gen, self._step = None, None
                     continue
                 # Counted per disturbance_tol of drift: the reference moves to the drifted state.
                 self.drifts += 1
-                step.x_start = np.array(x, dtype=float, copy=True)
-            step.update(xs, tol)
-            if step.finished(xs, tol):
-                self._step = self._next_step(x)
+                step.x_start = np.array(xs)
+            if step.check(xs, tol):
+                self._step = self._next_step(np.array(xs))
                 continue
-            u, factor = self._step_input(step, xs, V)
-            return self._emit(t, xs, step.phase, u, factor, step.active_guard_tuple(), step.info,
-                              values=values, guard_values=step.active_guard_values())
+            return self._step_command(t, xs, step, V, values)
         raise ControllerFailure(f"{type(self).__name__}: no step with a nonzero guard (stalled)")
 
     def _next_step(self, x: np.ndarray) -> GuardedStep:
@@ -420,58 +444,142 @@ class StepStrategy:
         ahead = self.system.euler_step(x, u, dt)
         if values is None:
             values = [c(x) for c in guards]
-        tau = math.inf
-        for c, now in zip(guards, values):
-            rate = (c(ahead) - now) / dt
-            if now * rate < 0.0:
-                tau = min(tau, -now / rate)
-        if not math.isfinite(tau):
+        if len(guards) == 1:
+            now = values[0]
+            rate = (guards[0](ahead) - now) / dt
+            if not now * rate < 0.0:
+                return 1.0
+            tau = -now / rate
+        else:
+            tau = math.inf
+            for c, now in zip(guards, values):
+                rate = (c(ahead) - now) / dt
+                if now * rate < 0.0:
+                    time_to_zero = -now / rate
+                    if time_to_zero < tau:  # min(tau, time_to_zero)
+                        tau = time_to_zero
+        # tau > 0 (the product of a guard and its rate is < 0), and not NaN (a NaN time to zero
+        # is never < tau): finite unless no guard is approached or one only at infinite speed
+        if tau == math.inf:
             return 1.0
         p = self.practical
-        return float(min(1.0, max(p.approach_floor, tau / p.approach_time)))
+        # min(1, max(approach_floor, tau / approach_time))
+        s = tau / p.approach_time
+        if not s > p.approach_floor:
+            s = p.approach_floor
+        return s if s < 1.0 else 1.0
 
     def _scaled(self, u: Sequence[float], V: float | None) -> tuple[list[float], float]:
         """``u`` times V (with ``speed_scaling="V"`` and ``V`` given), then scaled into the
         input bounds; and the factor applied."""
-        factor = V if V is not None and self.practical.speed_scaling == "V" else 1.0
-        # Plain floats for the 2-6 inputs: the same IEEE products as numpy's, elementwise.
-        u = [v * factor for v in u]
+        factor = V if V is not None and self._scale_by_V else 1.0
+        # Plain floats for the 2-6 inputs: the same IEEE products as numpy's, elementwise
+        # (a product by 1.0 is the number itself, so it is left out).
+        u = [v * factor for v in u] if factor != 1.0 else list(u)
         if self.bounds is not None:
             s = self.bounds.factor(u)
-            u = [v * s for v in u]
-            factor *= s
+            if s != 1.0:
+                u = [v * s for v in u]
+                factor *= s
         return u, factor
 
     def _step_input(self, step: GuardedStep, xs: list[float], V: float) -> tuple[list[float], float]:
         """The step's input at ``xs`` scaled by :meth:`_scaled`; a step of constant input
         keeps it until its next latch (the same numbers, computed once per phase)."""
-        if step.feedback is not None or self.practical.speed_scaling == "V":
-            return self._scaled(step.input_values(xs), V)
+        u, factor, _ = self._step_input_array(step, xs, V)
+        return u, factor
+
+    def _step_input_array(self, step: GuardedStep, xs: list[float],
+                          V: float) -> tuple[list[float], float, np.ndarray | None]:
+        """:meth:`_step_input` and, for a step of constant input, that input as a read-only
+        array (made once per latch; commands of the step share it)."""
+        if step.feedback is not None or self._scale_by_V:
+            return (*self._scaled(step.input_values(xs), V), None)
         key = len(step.latched)
         cached = step._scaled_input
         if cached is None or cached[0] != key:
-            cached = step._scaled_input = (key, *self._scaled(step.input_values(xs), V))
-        return cached[1], cached[2]
+            u, factor = self._scaled(step.input_values(xs), V)
+            array = np.array(u)
+            array.flags.writeable = False
+            cached = step._scaled_input = (key, u, factor, array)
+        return cached[1], cached[2], cached[3]
+
+    def _step_command(self, t: float, xs: list[float], step: GuardedStep, V: float,
+                      values: dict[str, float]) -> Command:
+        """The command of the running ``step`` at ``xs``: :meth:`_emit` of its input, with the
+        guard values of its last :meth:`GuardedStep.check` (``values``: ``guiding_values(xs)``
+        of this call, which become the diagnostics)."""
+        # the step's cached input and guards where they hold (what _step_input_array and
+        # active_guard_tuple return then), without the calls
+        n_latched = len(step.latched)
+        cached = step._scaled_input
+        if step.feedback is not None or self._scale_by_V:
+            u, factor = self._scaled(step.input_values(xs), V)
+            array = None
+        elif cached is not None and cached[0] == n_latched:
+            u, factor, array = cached[1], cached[2], cached[3]
+        else:
+            u, factor, array = self._step_input_array(step, xs, V)
+        active = step._active
+        guards = (active[1] if active is not None and active[0] == n_latched
+                  else step.active_guard_tuple())
+        if step.phase == "done":  # (no step is named so; _emit treats that phase apart)
+            return self._emit(t, xs, step.phase, u, factor, guards, step.info, values=values,
+                              guard_values=step.active_guard_values(), u_array=array)
+        # _emit of a phase other than "done", with its numbers in the same order
+        p = self.practical
+        values["cycle"] = float(self.cycle)
+        until = t + p.scale_period if self._scale_by_V else None
+        if p.approach_time is not None:
+            latch_values = step._latch_values  # active_guard_values
+            guard_values = (step._exit_values + latch_values if latch_values
+                            else step._exit_values)
+            s = self._approach_factor(xs, u, guards, guard_values)
+            if s != 1.0:
+                u, factor, array = [v * s for v in u], factor * s, None
+        values["speed_factor"] = factor
+        if step.info:
+            values.update(step.info)
+        return Command(array if array is not None else np.array(u), step.phase, values, guards,
+                       until)
+
+    def _done_command(self, values: dict[str, float]) -> Command:
+        """:meth:`_emit` of phase ``"done"``: the zero input (scaled by :meth:`_scaled`, made
+        once as a read-only array), no guards, ``values`` of this call as the diagnostics."""
+        done = self._done_input
+        if done is None:
+            u, factor = self._scaled([0.0] * self.system.m, None)
+            array = np.array(u)
+            array.flags.writeable = False
+            done = self._done_input = (array, factor)
+        values["cycle"] = float(self.cycle)
+        values["speed_factor"] = done[1]
+        return Command(done[0], "done", values, ())
 
     def _emit(self, t: float, x: Sequence[float], phase: str, u: list[float], factor: float,
               guards: Sequence[Guard], info: dict[str, float] | None = None,
               values: dict[str, float] | None = None,
-              guard_values: list[float] | None = None) -> Command:
+              guard_values: list[float] | None = None,
+              u_array: np.ndarray | None = None) -> Command:
         """The command of ``phase`` with the input ``u`` already scaled by ``factor``
         (:meth:`_scaled`), then by the approach factor if the practicalities ask;
-        ``values``: ``guiding_values(x)`` if known, ``guard_values``: the ``guards`` at ``x``
-        if known."""
-        diagnostics = dict(self.guiding_values(x) if values is None else values)
+        ``values``: ``guiding_values(x)`` if known (a dict of this call, which becomes the
+        command's diagnostics), ``guard_values``: the ``guards`` at ``x`` if known,
+        ``u_array``: ``u`` as a read-only array if there is one."""
+        diagnostics = dict(self.guiding_values(x)) if values is None else values
         diagnostics["cycle"] = float(self.cycle)
         p = self.practical
         until = None
-        if p.speed_scaling == "V" and phase != "done":
-            until = t + p.scale_period
-        if p.approach_time is not None and phase != "done":
-            s = self._approach_factor(x, u, guards, guard_values)
-            u, factor = [v * s for v in u], factor * s
+        if phase != "done":
+            if p.speed_scaling == "V":
+                until = t + p.scale_period
+            if p.approach_time is not None:
+                s = self._approach_factor(x, u, guards, guard_values)
+                if s != 1.0:
+                    u, factor, u_array = [v * s for v in u], factor * s, None
         diagnostics["speed_factor"] = factor
         if info:
             diagnostics.update(info)
-        return Command(u=np.array(u), phase=phase, diagnostics=diagnostics, guards=tuple(guards),
-                       until=until)
+        # positional: u, phase, diagnostics, guards, until (the order of Command's fields)
+        return Command(u_array if u_array is not None else np.array(u), phase, diagnostics,
+                       guards if type(guards) is tuple else tuple(guards), until)

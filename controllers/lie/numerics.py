@@ -30,6 +30,9 @@ if TYPE_CHECKING:  # only for type hints: the numerics must not need the catalog
 
 __all__ = [
     "lambdify_field",
+    "lambdify_projection",
+    "dot",
+    "dot_function",
     "field_matrix_function",
     "singular_values_at",
     "rank_at",
@@ -68,6 +71,63 @@ def lambdify_field(f: FieldLike,
         return np.array(fn(*x), dtype=float).reshape(n)
 
     return field_at
+
+
+@functools.lru_cache(maxsize=64)
+def dot_function(n: int) -> Callable[[Sequence[float], Sequence[float]], float]:
+    """``(a, b) -> a^T b`` for vectors of length ``n`` in plain floats, with the bits of
+    ``float(np.dot(a, b))``, as one generated expression (no loop, no length check).
+
+    numpy's dot of short float vectors adds the products in order to ``+0`` (a single
+    product it returns as it is, with its sign of zero); the expression makes the same
+    additions in the same order (``tests/controllers/guiding/test_float_arithmetic.py``
+    compares the bytes).
+    """
+    if not (isinstance(n, int) and n >= 1):
+        raise ValueError(f"dot_function needs a length n >= 1, got {n!r}")
+    namespace: dict = {}
+    exec(compile(f"def _dot(a, b):\n    return {_dot_expression(n, 'a', 'b')}\n",
+                 f"<dot of length {n}>", "exec"), namespace)
+    return namespace["_dot"]
+
+
+def _dot_expression(n: int, a: str, b: str) -> str:
+    """The source of :func:`dot_function`'s expression for the sequences named ``a``, ``b``."""
+    terms = " + ".join(f"{a}[{i}] * {b}[{i}]" for i in range(n))
+    return f"float({terms})" if n == 1 else f"float(0.0 + {terms})"
+
+
+def dot(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """``a^T b`` of two short vectors in plain floats (:func:`dot_function` of their length)."""
+    if len(a) != len(b):
+        raise ValueError(f"dot of vectors of lengths {len(a)} and {len(b)}")
+    return dot_function(len(a))(a, b)
+
+
+@functools.lru_cache(maxsize=1024)
+def _scalar_vector_function(f: sp.ImmutableMatrix, symbols: tuple[sp.Symbol, ...]) -> Callable:
+    # The entries of one field as a flat list, printed as in _scalar_matrix_function.
+    return sp.lambdify(symbols, list(f), modules="math")
+
+
+def lambdify_projection(f: FieldLike,
+                        symbols: Sequence[sp.Symbol]) -> Callable[[Sequence[float]], float]:
+    """``x -> x^T f(x)`` (the rate of ``|x|^2 / 2`` along ``f``) as one float, with the bits of
+    ``float(np.dot(x, lambdify_field(f, symbols)(x)))``, without building arrays (for the
+    per-call guards of a sampled loop)."""
+    syms = symbol_tuple(symbols)
+    col = as_field(f, len(syms))
+    fn = _scalar_vector_function(col, syms)
+    n = len(syms)
+    # x^T f(x) as dot_function's expression over x and the entries of f at x, in one function
+    source = (f"def projection_at(x):\n"
+              f"    if len(x) != {n}:\n"
+              f"        raise ValueError(f'state must have {n} components, got {{len(x)}}')\n"
+              f"    f = _field(*x)\n"
+              f"    return {_dot_expression(n, 'x', 'f')}\n")
+    namespace: dict = {"_field": fn}
+    exec(compile(source, "<projection on a field>", "exec"), namespace)
+    return namespace["projection_at"]
 
 
 def field_matrix_function(fields: Sequence[FieldLike],
