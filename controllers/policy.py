@@ -42,4 +42,5 @@ class ControllerPolicy:
     def __call__(self, obs: Any, info: dict[str, Any]) -> np.ndarray:
         x = self._state(obs)
         t = float(info["t"])
-        return np.asarray(self.controller(t, x.copy()).input(t, x), dtype=np.float64)
+        # a fresh array: a command's input may be shared by the commands of one step
+        return np.array(self.controller(t, x.copy()).input(t, x), dtype=np.float64)

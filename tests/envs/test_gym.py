@@ -121,6 +121,20 @@ def test_rgb_array_frames():
     env.close()
 
 
+def test_a_policy_action_is_the_callers_own_array():
+    """A controller may share one read-only input among the commands of a step; the
+    policy hands each action out as a fresh, writable array."""
+    env = gym.make("nhpark/Parking-unicycle-v0", time_limit=1.0)
+    policy = ControllerPolicy(env, "guiding")
+    obs, info = env.reset(options={"x0": [0.0, 0.0, 0.0]})  # the set point: the done step
+    policy.reset(obs, info)
+    a, b = policy(obs, info), policy(obs, info)
+    assert a.flags.writeable and b.flags.writeable and not np.shares_memory(a, b)
+    a += 1.0  # the caller may change its action in place
+    assert np.array_equal(policy(obs, info), b)
+    env.close()
+
+
 @pytest.mark.slow
 def test_the_thesis_controller_parks_through_gymnasium_as_through_nhpark_run():
     from experiments import runner, scenarios
