@@ -200,6 +200,22 @@ def _vehicle_section(b: VehicleBoard) -> list[str]:
     return lines
 
 
+def _wall_text(wall: Sequence[dict]) -> str:
+    """The wall time of the invocations, summed per (workers, backend)."""
+    if not wall:
+        return "no wall time yet"
+    by: dict[tuple[int, str], float] = {}
+    for w in wall:
+        key = (w["workers"], w["backend"])
+        by[key] = by.get(key, 0.0) + w["seconds"]
+    parts = [f"{_hours(sec)} on {k} {backend} worker{'s' if k != 1 else ''}"
+             for (k, backend), sec in sorted(by.items())]
+    return (f"{_hours(sum(by.values()))} wall in {len(wall)} invocations ("
+            + ", ".join(parts) + "; the machine was shared with other work, so the CPU "
+            "time is the figure to scale from: on W idle cores an atlas takes about its CPU "
+            "time / W)")
+
+
 def page(boards: Sequence[VehicleBoard], n: int = N_RUNS, seed: int = SEED) -> str:
     """The Markdown of docs/robustness/leaderboard.md from the vehicles' boards."""
     cpu = sum(b.cpu_seconds for b in boards)
@@ -225,11 +241,7 @@ def page(boards: Sequence[VehicleBoard], n: int = N_RUNS, seed: int = SEED) -> s
         f"{n} --seed {seed} --out DIR --workers 2`; on a Ray cluster: `nhpark atlas --system "
         f"S --n {n} --seed {seed} --out DIR --backend ray --address auto --workers W` "
         "(one run per CPU).", "",
-        f"Cost so far: {_hours(cpu)} of CPU time in the runs; "
-        + (", ".join(f"{_hours(w['seconds'])} wall on {w['workers']} {w['backend']} "
-                     f"worker{'s' if w['workers'] != 1 else ''}" for w in wall)
-           if wall else "no wall time yet")
-        + ".", "",
+        f"Cost so far: {_hours(cpu)} of CPU time in the runs; {_wall_text(wall)}.", "",
     ]
     for b in boards:
         lines += _vehicle_section(b)
