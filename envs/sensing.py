@@ -448,6 +448,20 @@ def _inverse3(S: list[list[float]]) -> list[list[float]]:
             [C / det, -(a * h - b * g) / det, (a * e - b * d) / det]]
 
 
+def _spin_joint(model: Any, body: Any) -> int:
+    """The id of a wheel body's spin joint: its one hinge (a suspension adds a slide joint to
+    the same body)."""
+    import mujoco  # only the physics backend builds estimators
+
+    first, count = int(body.jntadr[0]), int(body.jntnum[0])
+    hinges = [j for j in range(first, first + count)
+              if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    if len(hinges) != 1:
+        raise ValueError(f"wheel body {body.name!r} must have exactly one hinge (its spin), "
+                         f"has {len(hinges)}")
+    return hinges[0]
+
+
 def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
                    sensors: SensorModel | Mapping[str, float] | None = None,
                    seed: int = 0) -> Estimator | None:
@@ -469,7 +483,7 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
     qadr, radius, lateral = [], [], []
     for w in vehicle.odometry_wheels:
         body = model.body(f"{w}_wheel")
-        qadr.append(int(model.jnt_qposadr[int(body.jntadr[0])]))
+        qadr.append(int(model.jnt_qposadr[_spin_joint(model, body)]))
         radius.append(vehicle.radius[w])
         lateral.append(float(model.body_pos[body.id][1]))
     joints = [vehicle.qadr[j] for j in (*vehicle.steer_joints, *vehicle._extra_joints())]

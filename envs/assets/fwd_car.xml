@@ -14,6 +14,9 @@
   |phi| <= 1.0 rad (inner wheel 1.20 rad), steering joints limited to +-1.25 rad.
   Masses: chassis 40 kg, wheels 1.5 kg, steering knuckles 0.5 kg; total 47 kg.
   Static load per wheel N = 115 N, mu N R = 17 N m; drive torque limit 10 N m.
+  Suspension: every wheel on a sprung vertical slide (class "suspension" of
+  vehicle_defaults.xml: each corner carries 10 kg of the chassis, its default preload), so
+  that on uneven ground all four wheels stay loaded; the knuckles and wheels are unsprung.
 -->
 <mujoco model="fwd_car">
   <include file="vehicle_defaults.xml"/>
@@ -36,6 +39,7 @@
 
       <!-- rear axle: free-rolling wheels -->
       <body name="rear_left_wheel" pos="0 0.25 0">
+        <joint name="rear_left_suspension" class="suspension"/>
         <joint name="rear_left_spin" class="free_wheel_joint"/>
         <!-- disc 1.5 kg, R 0.15, width 0.06 -->
         <inertial pos="0 0 0" mass="1.5" diaginertia="0.0088875 0.016875 0.0088875"/>
@@ -44,6 +48,7 @@
         <site name="rear_left_touch" class="touch_site" size="0.16"/>
       </body>
       <body name="rear_right_wheel" pos="0 -0.25 0">
+        <joint name="rear_right_suspension" class="suspension"/>
         <joint name="rear_right_spin" class="free_wheel_joint"/>
         <inertial pos="0 0 0" mass="1.5" diaginertia="0.0088875 0.016875 0.0088875"/>
         <geom name="rear_right_collision" class="wheel_collision" size="0.15"/>
@@ -53,6 +58,7 @@
 
       <!-- front axle: steered (knuckle) and driven (wheel) -->
       <body name="front_left_knuckle" pos="1 0.25 0">
+        <joint name="front_left_suspension" class="suspension"/>
         <joint name="front_left_steer" class="steer_joint" range="-1.25 1.25"/>
         <inertial pos="0 0 0" mass="0.5" diaginertia="0.0005 0.0005 0.0005"/>
         <site name="front_left_contact" class="contact_site" pos="0 0 -0.15"/>
@@ -65,6 +71,7 @@
         </body>
       </body>
       <body name="front_right_knuckle" pos="1 -0.25 0">
+        <joint name="front_right_suspension" class="suspension"/>
         <joint name="front_right_steer" class="steer_joint" range="-1.25 1.25"/>
         <inertial pos="0 0 0" mass="0.5" diaginertia="0.0005 0.0005 0.0005"/>
         <site name="front_right_contact" class="contact_site" pos="0 0 -0.15"/>

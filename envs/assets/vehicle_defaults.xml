@@ -99,6 +99,22 @@
         <joint type="hinge" damping="0.01" range="-0.3 0.3"/>
       </default>
 
+      <!-- Suspension: a vertical slide between the chassis and a wheel's knuckle or axle body
+           (the joint comes before the body's steer or spin hinge, so it slides along the
+           chassis' z, and q > 0 raises the wheel towards the chassis). A spring and damper of
+           a stiff, short-travel small vehicle: each corner of the car carries m_s = 10 kg of
+           sprung mass (its chassis, 40 kg, centred between the axles) and sags s = 10 mm
+           under it, k = m_s g / s = 9810 N/m (ride frequency sqrt(k / m_s) / 2 pi = 5.0 Hz);
+           critical damping c = 2 sqrt(k m_s) = 626 N s/m. springref = -m_s g / k is the
+           preload: at q = 0 the spring holds its static load, so a vehicle at rest on flat
+           ground stands at the rigid model's height and geometry. A corner with another
+           static load sets its own springref. Travel +-30 mm, six times the RMS of the
+           `rough` family's ground. -->
+      <default class="suspension">
+        <joint type="slide" axis="0 0 1" stiffness="9810" damping="626" springref="-0.01"
+               range="-0.03 0.03"/>
+      </default>
+
       <!-- Slip is read at a site on the non-spinning parent of each wheel, at the wheel's
            contact point (the wheel centre minus R along z); touch sites sit on the wheel. -->
       <default class="contact_site">
