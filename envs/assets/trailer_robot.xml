@@ -16,6 +16,11 @@
   ahead of its axle: about a quarter of its weight rests on the hitch).
   Static loads: car front wheels 118 N, rear wheels 131 N, trailer wheels 70 N; mu N R =
   17 N m on the driven front wheels; drive torque limit 10 N m.
+  Suspension: the car's four wheels on sprung vertical slides (class "suspension" of
+  vehicle_defaults.xml). Each corner carries 10 kg of the car's chassis; the rear corners
+  also half the trailer's weight on the hitch (15 kg x 0.25 m / 1 m / 2 = 1.875 kg), so their
+  preload is springref = -11.875 kg x g / k = -0.011875 m. The trailer's two wheels and the
+  ball coupling make three supports, which a rigid trailer keeps loaded.
 -->
 <mujoco model="trailer_robot">
   <include file="vehicle_defaults.xml"/>
@@ -38,6 +43,7 @@
 
       <!-- rear axle: free-rolling wheels -->
       <body name="rear_left_wheel" pos="0 0.25 0">
+        <joint name="rear_left_suspension" class="suspension" springref="-0.011875"/>
         <joint name="rear_left_spin" class="free_wheel_joint"/>
         <!-- disc 1.5 kg, R 0.15, width 0.06 -->
         <inertial pos="0 0 0" mass="1.5" diaginertia="0.0088875 0.016875 0.0088875"/>
@@ -46,6 +52,7 @@
         <site name="rear_left_touch" class="touch_site" size="0.16"/>
       </body>
       <body name="rear_right_wheel" pos="0 -0.25 0">
+        <joint name="rear_right_suspension" class="suspension" springref="-0.011875"/>
         <joint name="rear_right_spin" class="free_wheel_joint"/>
         <inertial pos="0 0 0" mass="1.5" diaginertia="0.0088875 0.016875 0.0088875"/>
         <geom name="rear_right_collision" class="wheel_collision" size="0.15"/>
@@ -55,6 +62,7 @@
 
       <!-- front axle: steered (knuckle) and driven (wheel) -->
       <body name="front_left_knuckle" pos="1 0.25 0">
+        <joint name="front_left_suspension" class="suspension"/>
         <joint name="front_left_steer" class="steer_joint" range="-1.25 1.25"/>
         <inertial pos="0 0 0" mass="0.5" diaginertia="0.0005 0.0005 0.0005"/>
         <site name="front_left_contact" class="contact_site" pos="0 0 -0.15"/>
@@ -67,6 +75,7 @@
         </body>
       </body>
       <body name="front_right_knuckle" pos="1 -0.25 0">
+        <joint name="front_right_suspension" class="suspension"/>
         <joint name="front_right_steer" class="steer_joint" range="-1.25 1.25"/>
         <inertial pos="0 0 0" mass="0.5" diaginertia="0.0005 0.0005 0.0005"/>
         <site name="front_right_contact" class="contact_site" pos="0 0 -0.15"/>
