@@ -1,5 +1,5 @@
 """The wheel suspension of the car-based MuJoCo vehicles (class ``suspension`` of
-``envs/assets/vehicle_defaults.xml``; docs/vehicles.md, Suspension (prototype)): preloaded springs
+``envs/assets/vehicle_defaults.xml``; docs/vehicles.md, Suspension): preloaded springs
 that hold the static loads at the rigid model's geometry, near-critical damping, and every wheel
 loaded on rough ground, where a rigid four-wheeled chassis rests on three."""
 

@@ -42,9 +42,8 @@ HORIZONS = {
 
 FINDINGS: dict[tuple[str, str], int] = {
     ("unicycle", "guiding"): 19,  # one controller_failure
-    ("fwd_car", "guiding-parallel"): 18,  # docs/robustness/mechanisms.md section 3
-    ("fwd_car", "interception"): 8,  # the terrain combination, mechanisms.md "Not done"
-    ("trailer_robot", "guiding"): 0,  # mechanisms.md section 2
+    ("fwd_car", "interception"): 19,  # with the suspension (docs/vehicles.md, Suspension)
+    ("trailer_robot", "guiding"): 9,  # the drive against the slope, mechanisms.md section 2
     ("fire_truck", "guiding"): 13,  # timeouts of Step 2's cycles, mechanisms.md section 2
 }
 """Parked runs out of N_RUNS measured for the pairs below the target (with 20 runs the target
