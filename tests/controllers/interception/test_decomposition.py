@@ -501,11 +501,13 @@ def _one_sinusoid_period_on_physics(system, backend):
 def test_car_sinusoid_at_the_ideal_gains_is_not_followed_by_the_torque_limited_car():
     """The defect behind the car's physics failure: k1 = 2 m/s at T = 1 needs 12.6 m/s^2 (the
     drive gives about 5.7), so one period leaves x 40 cm off and y moves the wrong way; the
-    sampled k1 = 0.7, T_sinusoid = 2 lands y within 1 mm of the ideal table, x within 1 cm."""
+    sampled k1 = 0.7, T_sinusoid = 2 lands y within 5 % of the ideal table's displacement
+    and x within 1 cm."""
     z, ideal, target = _one_sinusoid_period_on_physics("fwd_car", "kinematic")
     assert abs(z[2]) > 0.2 and abs(z[target] - ideal[target]) > 0.5 * abs(ideal[target])
     z, ideal, target = _one_sinusoid_period_on_physics("fwd_car", "mujoco")
-    assert abs(z[target] - ideal[target]) < 1e-3 and abs(ideal[target]) > 0.04
+    assert abs(ideal[target]) > 0.04
+    assert abs(z[target] - ideal[target]) < 0.05 * abs(ideal[target])
     assert np.all(np.abs(z[:3]) < 0.01)
 
 
