@@ -371,7 +371,7 @@ SAMPLED_DEFAULTS: dict[str, dict[str, Any]] = {
         # The printed k1 = 2 m/s speed at T = 1 s needs 2 pi k1 / T = 12.6 m/s^2; the 47 kg
         # car's 10 N m drive gives about 5.7, so one period moved x by 40 cm and y by +0.15 cm
         # instead of -4.5 cm. At k1 = 0.7 m/s, T_sinusoid = 2 s (2.2 m/s^2) the period lands
-        # y within 1 mm of the ideal -4.7 cm with 3 mm of x left; k2 = -3.5 keeps the steering
+        # y within 1.5 mm of the ideal -4.7 cm, under 1 cm in the others; k2 = -3.5 keeps the steering
         # excursion k2 T / (4 pi) = 0.56 rad inside the 1 rad limit.
         "k1": 0.7, "T_sinusoid": 2.0},
     "trailer_robot": {
