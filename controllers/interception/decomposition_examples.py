@@ -371,8 +371,8 @@ SAMPLED_DEFAULTS: dict[str, dict[str, Any]] = {
         # The printed k1 = 2 m/s speed at T = 1 s needs 2 pi k1 / T = 12.6 m/s^2; the 47 kg
         # car's 10 N m drive gives about 5.7, so one period moved x by 40 cm and y by +0.15 cm
         # instead of -4.5 cm. At k1 = 0.7 m/s, T_sinusoid = 2 s (2.2 m/s^2) the period lands
-        # y within 1.5 mm of the ideal -4.7 cm, under 1 cm in the others; k2 = -3.5 keeps the steering
-        # excursion k2 T / (4 pi) = 0.56 rad inside the 1 rad limit.
+        # y within 1.5 mm of the ideal -4.7 cm, under 1 cm in the others; k2 = -3.5 keeps
+        # the steering excursion k2 T / (4 pi) = 0.56 rad inside the 1 rad limit.
         "k1": 0.7, "T_sinusoid": 2.0},
     "trailer_robot": {
         # k1 = -2 m/s at T = 1.2 s (10.5 m/s^2) moved x1 by 44 cm per period, and the T = 1.2
