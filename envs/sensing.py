@@ -384,9 +384,10 @@ class Estimator:
         out = []
         for (A0, A1, A2, A3), (c0, c1, c2) in zip(A, K):
             c0, c1, c2 = c0 * R0, c1 * R1, c2 * R2  # a row of K R
-            for (i0, i1, i2), (k0, k1, k2) in zip(IKH, K):
+            for (i0, i1, i2), (k0, k1, k2) in zip(IKH[:3], K[:3]):
                 out.append((A0 * i0 + A1 * i1 + A2 * i2) + (c0 * k0 + c1 * k1 + c2 * k2))
-            out[-1] = (A0 * i0 + A1 * i1 + A2 * i2 + A3) + (c0 * k0 + c1 * k1 + c2 * k2)
+            (i0, i1, i2), (k0, k1, k2) = IKH[3], K[3]  # the last column: I - K H's 1 there
+            out.append((A0 * i0 + A1 * i1 + A2 * i2 + A3) + (c0 * k0 + c1 * k1 + c2 * k2))
         return s, tuple(out)
 
     def _fix(self) -> None:
