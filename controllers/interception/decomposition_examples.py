@@ -373,7 +373,13 @@ SAMPLED_DEFAULTS: dict[str, dict[str, Any]] = {
         # instead of -4.5 cm. At k1 = 0.7 m/s, T_sinusoid = 2 s (2.2 m/s^2) the period lands
         # y within 1.5 mm of the ideal -4.7 cm, under 1 cm in the others; k2 = -3.5 keeps
         # the steering excursion k2 T / (4 pi) = 0.56 rad inside the 1 rad limit.
-        "k1": 0.7, "T_sinusoid": 2.0},
+        # The interception periods of step a: at T = 1 s an S1 error of a few decimetres in x
+        # asks for the drive's full speed, reversed every half period, far beyond the
+        # acceleration the torque-limited drive has left on a grade, so the travel lost at the
+        # limit walks the car downhill period after period and step a never ends
+        # (docs/robustness/mechanisms.md, section 4). T = 2, k = 0.5 keeps the held map of
+        # the default (k T = 1) at half the speeds and a quarter of the accelerations.
+        "k1": 0.7, "T_sinusoid": 2.0, "T": 2.0, "k": 0.5},
     "trailer_robot": {
         # k1 = -2 m/s at T = 1.2 s (10.5 m/s^2) moved x1 by 44 cm per period, and the T = 1.2
         # interception periods missed their prediction by 26 cm. At T_sinusoid = 3.6 s the

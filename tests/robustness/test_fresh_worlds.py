@@ -42,7 +42,7 @@ HORIZONS = {
 
 FINDINGS: dict[tuple[str, str], int] = {
     ("unicycle", "guiding"): 19,  # one controller_failure
-    ("fwd_car", "interception"): 19,  # with the suspension (docs/vehicles.md, Suspension)
+    ("fwd_car", "interception"): 19,  # a stop at one angle above 1 deg, mechanisms.md section 4
     ("trailer_robot", "guiding"): 9,  # the drive against the slope, mechanisms.md section 2
     ("fire_truck", "guiding"): 13,  # timeouts of Step 2's cycles, mechanisms.md section 2
 }

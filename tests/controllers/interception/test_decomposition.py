@@ -535,6 +535,24 @@ def test_sampled_defaults_keep_inputs_within_what_the_drives_follow(system):
         assert np.abs(vehicle_excursion[:, steering]).max() < limit
 
 
+@pytest.mark.slow
+def test_car_interception_periods_at_half_speed_park_a_draw_the_printed_period_walks_downhill():
+    """Tuning draw 0 of seed 1000 under every perturbation at moderate (a 3-5 deg grade among
+    them): with the default's interception period T = 1 s the periods of step ``a`` ask the
+    torque-limited drive to reverse at full speed every half period, the car walks down the
+    grade and step ``a`` never ends (``controller_failure``); the sampled T = 2 s, k = 0.5
+    (the same held map, k T = 1) parks it (docs/robustness/mechanisms.md, section 4)."""
+    from experiments.sweep_run import SweepConfig, run_one
+
+    cfg = dict(system="fwd_car", controller="interception", family="all", magnitude=0.5, n=1,
+               seed=1000, case="parallel", t_final=120.0)
+    assert controllers.make("fwd_car", "interception", backend="mujoco").T == 2.0
+    printed = run_one(SweepConfig(**cfg, params={"T": 1.0, "k": 1.0}), 0)
+    assert printed["status"] == "controller_failure", printed["reason"]
+    assert "step a did not reach eps" in printed["reason"]
+    assert run_one(SweepConfig(**cfg), 0)["parked"]
+
+
 PHYSICS_STARTS = [("fwd_car", "ch2-fig2.9", 60.0),
                   ("trailer_robot", "ch4-trailer", 90.0), ("trailer_robot", "parallel", 90.0),
                   ("fire_truck", "ch3-fig3.23", 90.0), ("fire_truck", "parallel", 90.0)]
