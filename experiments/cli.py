@@ -71,6 +71,12 @@ def _number(item: str) -> float:
 
 
 def _scalar(text: str) -> Any:
+    if "," in text:
+        # one value per input (e.g. bounds=0.4,1): a tuple when every part is a number
+        parts = [_scalar(part.strip()) for part in text.split(",")]
+        if all(isinstance(p, (int, float)) and not isinstance(p, bool) for p in parts):
+            return tuple(parts)
+        return text
     lowered = text.lower()
     if lowered in ("true", "false"):
         return lowered == "true"
@@ -83,7 +89,8 @@ def _scalar(text: str) -> Any:
 
 
 def parse_params(items: Sequence[str] | None, flag: str) -> dict[str, Any]:
-    """``["alpha=10", "scale=true"]`` -> ``{"alpha": 10, "scale": True}``."""
+    """``["alpha=10", "scale=true", "bounds=0.4,1"]`` -> ``{"alpha": 10, "scale": True,
+    "bounds": (0.4, 1)}``."""
     out: dict[str, Any] = {}
     for item in items or ():
         key, sep, value = item.partition("=")

@@ -9,6 +9,7 @@ import sys
 import pytest
 from exp_helpers import read_entity
 
+import controllers
 from envs import systems
 from experiments import cli
 
@@ -80,6 +81,18 @@ def test_run_custom_x0_params_and_strict(capsys):
     s = json.loads(out)
     assert s["x0"] == [0, 0, 0.3, 0] and s["status"] == "timeout"
     assert code == 1  # --strict: not converged
+
+
+def test_a_parameter_per_input_is_a_comma_separated_list():
+    """``--param bounds=0.4,1`` is one bound per input (a tuple of numbers); a comma in a
+    value that is not all numbers stays the string it was."""
+    from experiments.cli import parse_params
+
+    assert parse_params(["bounds=0.4,1", "alpha=10", "mode=a,b"], "--param") == {
+        "bounds": (0.4, 1), "alpha": 10, "mode": "a,b"}
+    ctrl = controllers.make("trailer_robot", "guiding", bounds=parse_params(
+        ["bounds=0.4,1"], "--param")["bounds"])
+    assert ctrl.bounds.limits == (0.4, 1.0)
 
 
 def test_run_scenario_file(tmp_path, capsys):
