@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Mapping, Sequence
 
-from experiments.sweep_run import SweepConfig
+from experiments.sweep_run import SweepConfig, parking_ball
 from experiments.sweep_table import SweepError
 
 __all__ = ["AtlasConfig", "AtlasError", "DEFAULT_MAGNITUDES", "criterion_text", "parking_ball"]
@@ -25,16 +25,6 @@ MANIFEST = "atlas.json"
 
 class AtlasError(SweepError):
     """An atlas that cannot start or resume; the message names the valid choices."""
-
-
-def parking_ball(system: str) -> float:
-    """The radius of the largest ball ``||x|| <= r`` inside the parking box of ``system``
-    (every position within ``parking_tolerance.position``, every angle within ``.angle``):
-    the rollout tolerance of an atlas run, so that a converged run is parked."""
-    from envs import systems
-
-    tol = systems.get(system).parking_tolerance
-    return float(min(tol.position, tol.angle))
 
 
 @dataclass(frozen=True)

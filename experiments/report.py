@@ -387,7 +387,8 @@ def markdown(cs: Sequence[Cell], directory: Path, plots: Mapping[str, str]) -> s
         f"Sweeps under `{directory}` ({len(cs)} cell{'s' if len(cs) != 1 else ''}). "
         "Regenerate with `nhpark report DIR` (docs/robustness.md).",
         "",
-        "Success = status `converged` (‖x‖ ≤ tol held; tol 0.02 on MuJoCo). Parked = every "
+        "Success = status `converged` (‖x‖ ≤ tol held; on MuJoCo a sweep's default tol is "
+        "the largest ball inside the parking box, 1° = 0.01745). Parked = every "
         "position within 2 cm and every angle within 1° at the end. Rates with 95 % Wilson "
         "intervals. Errors: median / 90th percentile / max over the runs. Ideal model: the "
         "same scenario, unperturbed, on the kinematic backend.",

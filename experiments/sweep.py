@@ -412,7 +412,10 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="physics (default) or the ideal model")
     p.add_argument("--t-final", type=float, dest="t_final",
                    help="horizon [s] (default: the vehicle's default_horizon, else 30)")
-    p.add_argument("--tol", type=float, help="convergence tolerance (default: the env's)")
+    p.add_argument("--tol", type=float,
+                   help="convergence tolerance on ||x|| (default: on MuJoCo the largest ball "
+                        "inside the parking box, so that converged means parked; 1e-6 on the "
+                        "ideal model)")
     p.add_argument("--param", action="append", metavar="K=V", help="controller parameter")
     p.add_argument("--run-timeout", type=float, default=120.0, dest="run_timeout",
                    help="wall-clock budget per run [s] (default 120)")

@@ -37,6 +37,17 @@ PROGRESS_FACTOR = 0.9
 error over the window before the last one."""
 
 
+def parking_ball(system: str) -> float:
+    """The radius of the largest ball ``||x|| <= r`` inside the parking box of ``system``
+    (every position within ``parking_tolerance.position``, every angle within ``.angle``):
+    the rollout tolerance of a physics sweep's and an atlas's runs, so that a run that
+    converges is parked."""
+    from envs import systems
+
+    tol = systems.get(system).parking_tolerance
+    return float(min(tol.position, tol.angle))
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """What a sweep runs (everything that decides its rows).
@@ -52,7 +63,8 @@ class SweepConfig:
         env: ``"mujoco"`` or ``"kinematic"``.
         t_final: horizon [s] (``None``: the vehicle's ``default_horizon``,
             ``envs.vehicles``; the scenario default for a system without one); tol: convergence tolerance
-            (``None``: the backend default).
+            (``None``: on MuJoCo the :func:`parking_ball` of the system, so that a run stops
+            as ``converged`` only where it is parked; on the ideal model the backend default).
         params: controller parameters.
         record: ``none``, ``failures`` or ``all``.
         run_timeout: wall-clock budget of one run [s].
@@ -109,8 +121,11 @@ class SweepConfig:
         t_final = self.t_final
         if t_final is None:
             t_final = default_horizon(self.system, scenarios.DEFAULT_T_FINAL)
+        tol = self.tol
+        if tol is None and self.env == "mujoco":
+            tol = parking_ball(self.system)
         return scenarios.resolve(self.system, self.case, controller=self.controller,
-                                 backend=self.env, t_final=t_final, tol=self.tol,
+                                 backend=self.env, t_final=t_final, tol=tol,
                                  params=dict(self.params) or None)
 
     def validate(self) -> None:

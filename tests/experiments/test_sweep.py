@@ -351,3 +351,22 @@ def test_parked_judges_headings_modulo_two_pi():
     parked, pos, heading, max_angle = spec_errors(system, [2 * math.pi + 0.01, 0.005, -0.01])
     assert parked is True and heading == pytest.approx(math.degrees(0.01))
     assert spec_errors(system, [math.pi, 0.0, 0.0])[0] is False
+
+
+def test_a_physics_sweep_stops_its_runs_inside_the_parking_box():
+    """On MuJoCo a sweep's default rollout tolerance is the largest ball inside the parking
+    box (2 cm, 1 deg: radius 1 deg in radians), so that ``converged`` implies ``parked``; the
+    ideal model keeps its own tolerance, and a given ``tol`` is kept."""
+    import math
+
+    from experiments.sweep import SweepConfig
+
+    physics = SweepConfig(system="fwd_car", controller="guiding-parallel", family="none",
+                          n=1, seed=0, case="parallel")
+    assert physics.scenario().tol == pytest.approx(math.radians(1.0), rel=1e-12)
+    ideal = SweepConfig(system="fwd_car", controller="guiding-parallel", family="none",
+                        n=1, seed=0, case="parallel", env="kinematic")
+    assert ideal.scenario().tol == 1e-6
+    given = SweepConfig(system="fwd_car", controller="guiding-parallel", family="none",
+                        n=1, seed=0, case="parallel", tol=0.02)
+    assert given.scenario().tol == 0.02

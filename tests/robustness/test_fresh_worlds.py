@@ -87,6 +87,8 @@ def test_all_families_at_moderate_on_fresh_worlds(pair: tuple[str, str], tmp_pat
             f"{_id(pair)}: parked {parked}/{N_RUNS}, Wilson 95 % lower bound {low:.2f} < "
             f"{TARGET_LOW} ({statuses})")
     for r in rows:  # "parked" is the specification: inside 2 cm / 1 deg in every variable
+        # the sweep's rollout stops inside the parking box, so a converged run is parked
+        assert r["parked"] or r["status"] != "converged", r
         if r["parked"]:
             assert r["position_error"] <= 0.02 * 2 ** 0.5 + 1e-12, r
             assert r["max_angle_error_deg"] <= 1.0, r
