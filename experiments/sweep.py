@@ -311,20 +311,13 @@ def _sweep_locked(config: SweepConfig, out: Path, workers: int, backend: str,
 
 
 def _parse_param(items: Sequence[str] | None) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items or ():
-        if "=" not in item:
-            raise SweepError(f"--param {item!r}: give K=V")
-        k, v = item.split("=", 1)
-        for kind in (int, float):
-            try:
-                out[k.strip()] = kind(v)
-                break
-            except ValueError:
-                continue
-        else:
-            out[k.strip()] = {"true": True, "false": False}.get(v.lower(), v)
-    return out
+    """``--param K=V`` as for ``nhpark run`` (``experiments.cli.parse_params``), with a list of
+    numbers kept as the JSON list that ``sweep.json`` stores, so that a resumed sweep compares
+    equal."""
+    from experiments.cli import parse_params
+
+    return {k: list(v) if isinstance(v, tuple) else v
+            for k, v in parse_params(items, "--param").items()}
 
 
 def _sigterm(signum: int, frame: Any) -> None:

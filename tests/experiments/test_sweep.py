@@ -351,3 +351,22 @@ def test_parked_judges_headings_modulo_two_pi():
     parked, pos, heading, max_angle = spec_errors(system, [2 * math.pi + 0.01, 0.005, -0.01])
     assert parked is True and heading == pytest.approx(math.degrees(0.01))
     assert spec_errors(system, [math.pi, 0.0, 0.0])[0] is False
+
+
+def test_sweep_params_parse_as_for_run_and_a_list_resumes(tmp_path):
+    """``--param`` of a sweep is ``nhpark run``'s (one value per input as ``0.4,1``); the
+    list is stored as sweep.json's JSON list, so resuming with the same flags is the same
+    sweep."""
+    import json
+
+    from experiments import cli
+
+    argv = ["sweep", "--system", "trailer_robot", "--controller", "guiding", "--perturb",
+            "none", "--seed", "0", "--env", "kinematic", "--t-final", "0.5", "--param",
+            "bounds=0.4,1", "--out", str(tmp_path), "--quiet"]
+    assert cli.main([*argv, "--n", "1"]) == 0
+    assert json.loads((tmp_path / "sweep.json").read_text())["config"]["params"] == {
+        "bounds": [0.4, 1]}
+    assert cli.main([*argv, "--n", "2", "--resume"]) == 0
+    assert cli.main([*argv[:-4], "--param", "alpha", "--out", str(tmp_path / "b"), "--n",
+                     "1"]) == 2
