@@ -10,7 +10,8 @@ The runs (:func:`runs`): every vehicle with its speed controller (``speed.SPEED_
 parallel start, no convergence stop) under ``odometry`` and ``fused`` sensing on two seeds;
 fused runs with outlier fixes rejected by the gate, with a fix latency longer than the fix
 period, with a push that slides the vehicle; the ``nhpark run --json`` summary of a recorded
-fused run (its wall time and recording path left out); and estimators driven directly
+fused run (its wall time and recording path left out) and the recorded estimate, its
+ellipses and its path; and estimators driven directly
 through the guards that closed loops rarely reach: a lost estimate that relocks on the fixes
 and a wheel spinning off the ground (as ``tests/envs/test_sensing.py`` makes them).
 """
@@ -70,11 +71,34 @@ def _summary(vehicle: str, seed: int) -> dict:
                                  backend_options={"sensing": "fused", "sensing_seed": seed})
     with tempfile.TemporaryDirectory() as tmp:
         result = runner.execute(scenario, record=Path(tmp) / "run.rrd")
+        recorded = _recorded_estimate(Path(tmp) / "run.rrd")
     out = result.summary()
     out.pop("wall_time")
     out.pop("recording")
     text = json.dumps(out, sort_keys=True)
-    return {"summary": hashlib.sha256(text.encode()).hexdigest()}
+    return {"summary": hashlib.sha256(text.encode()).hexdigest(), "recording": recorded}
+
+
+def _recorded_estimate(path: Path) -> str:
+    """The sha256 of every column but the row ids of the recording's estimate entities (the
+    estimate, its ellipses, its path)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    h = hashlib.sha256()
+    for chunk in RrdReader(str(path)).stream():
+        if "/estimate" not in chunk.entity_path:
+            continue
+        rb = chunk.to_record_batch()
+        h.update(chunk.entity_path.encode())
+        for name in sorted(rb.schema.names):
+            if not name.startswith("rerun.controls"):
+                h.update(name.encode())
+                column = rb.column(name)
+                if pa.types.is_duration(column.type):
+                    column = column.cast(pa.int64())
+                h.update(repr(column.to_pylist()).encode())
+    return h.hexdigest()
 
 
 def _still(mode: str, **sensors: Any):
