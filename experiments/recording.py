@@ -484,7 +484,9 @@ class Recorder:
             f"{_PLANE}/estimate_ellipse",
             indexes=[rr.TimeColumn("sim_time", duration=traj.t[ks]),
                      rr.TimeColumn("step", sequence=ks + k0)],
-            columns=rr.LineStrips2D.columns(strips=list(strips),
+            # the (N, points, 2) array as it is: rerun takes it as N strips without a
+            # conversion per strip
+            columns=rr.LineStrips2D.columns(strips=strips,
                                             colors=[(60, 200, 230)] * len(ks),
                                             radii=[0.003] * len(ks)))
 
