@@ -202,6 +202,12 @@ class Estimator:
         self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
         self._consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
             * max(self.wheel_radius)
+        self._check_wheels = bool(self.track and self._consistency)
+        self._half_track = 0.5 * self.track
+        self._scale = c.odometry_scale
+        self._wheel_step = 2.0 * math.pi / c.wheel_counts  # as _quantise's step
+        self._joint_step = 2.0 * math.pi / c.joint_counts
+        self._fused = self.mode == "fused"
 
     # -- run ---------------------------------------------------------------------------------
     def reset(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -215,6 +221,7 @@ class Estimator:
         self._gyro_noise: list[float] = []
         self._rng = np.random.default_rng(fixes)
         self._bias = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
+        self._bias_tick = self._bias * self.dt
         self._wheels = self._read_wheels(qpos)
         self._yaw_true = yaw
         s = np.array([x, y, yaw, 0.0])
@@ -230,38 +237,67 @@ class Estimator:
                                              maxlen=self._lag + 1)
         self._estimates: deque[tuple] = deque([(self._s, self._P)], maxlen=self._lag + 1)
         self._k = 0
+        self._next_fix = self._lag + self._every  # the tick the first fix arrives at
         self.fixes_used = self.fixes_rejected = self.relocks = 0
         self._failed_in_row = 0
         self.nis = []
 
     def update(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
         """One control tick: read the encoders and the gyro, predict; deliver a fix if one
-        arrives now. ``x, y, yaw`` are the true pose (the gyro and the fixes measure it)."""
-        wheels = self._read_wheels(qpos)
+        arrives now. ``x, y, yaw`` are the true pose (the gyro and the fixes measure it).
+
+        The reference point's travel ``d`` over the tick comes from the two wheels' travels
+        ``d0, d1`` and the gyro's ``g``. On a rigid axle the wheels' travels differ by the
+        turn, ``d1 - d0 = track * g`` (``track`` the first wheel's lateral offset from the
+        second), and each wheel with the turn gives the axle's travel: ``d0 + track g / 2``
+        and ``d1 - track g / 2``, whose mean is the usual ``(d0 + d1) / 2``. Where they
+        disagree by more than ``wheel_consistency`` encoder counts, a wheel is not rolling on
+        the ground (lifted by uneven ground, or skidding): a free wheel keeps turning by its
+        own inertia, so the wheel that turned less is taken, and half the disagreement is
+        added to the travel's standard deviation so that the fixes, not the odometry, carry
+        the estimate.
+        """
+        # one tick in one call: the wheel encoders (as _quantise), the gyro, the travel
+        step = self._wheel_step
+        a0, a1 = self.wheel_qadr
+        e0, e1 = step * math.floor(qpos[a0] / step), step * math.floor(qpos[a1] / step)
         (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
-        d0, d1 = r0 * (wheels[0] - w0), r1 * (wheels[1] - w1)
-        self._wheels = wheels
-        if not self._gyro_noise:
-            self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
-        g = (yaw - self._yaw_true) + self._bias * self.dt \
-            + self._arw_tick * self._gyro_noise.pop()
+        d0, d1 = r0 * (e0 - w0), r1 * (e1 - w1)
+        self._wheels = (e0, e1)
+        noise = self._gyro_noise
+        if not noise:
+            noise = self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
+        g = (yaw - self._yaw_true) + self._bias_tick + self._arw_tick * noise.pop()
         self._yaw_true = yaw
-        d, extra = self._travel(d0, d1, g)
+        extra = 0.0
+        if self._check_wheels:
+            c0 = d0 + self._half_track * g
+            c1 = d1 - self._half_track * g
+            gap = abs(c0 - c1)
+            if gap <= self._consistency:
+                d = 0.5 * (d0 + d1)
+            else:
+                d, extra = (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
+        else:
+            d = 0.5 * (d0 + d1)
         self._s, self._P = s, P = self._predict(self._s, self._P, d, g, extra)
-        self._odometry.append((d, g, extra, (x, y, yaw)))
-        self._estimates.append((s, P))
-        self._k += 1
-        if self.mode == "fused":
-            k_fix = self._k - self._lag
-            if k_fix > 0 and k_fix % self._every == 0 and len(self._odometry) == self._lag + 1:
+        if self._fused:  # the history the late fixes need
+            self._odometry.append((d, g, extra, (x, y, yaw)))
+            self._estimates.append((s, P))
+            self._k = k = self._k + 1
+            if k == self._next_fix:
+                self._next_fix = k + self._every
                 self._fix()
+        else:
+            self._k += 1
 
     def state(self, vehicle: Any, qpos: Sequence[float]) -> list[float]:
         """The estimated kinematic state: the estimated pose with the joint angles of the
         quantised joint encoders (through the vehicle's own ``read_state``)."""
         q = list(qpos)
-        for a in self.joint_qadr:
-            q[a] = _quantise(q[a], self.sensors.joint_counts)
+        step = self._joint_step
+        for a in self.joint_qadr:  # as _quantise
+            q[a] = step * math.floor(q[a] / step)
         s = self._s
         return vehicle.read_state(q, s[0], s[1], s[2])
 
@@ -290,26 +326,6 @@ class Estimator:
     def _read_wheels(self, qpos: Sequence[float]) -> tuple[float, float]:
         n = self.sensors.wheel_counts
         return (_quantise(qpos[self.wheel_qadr[0]], n), _quantise(qpos[self.wheel_qadr[1]], n))
-
-    def _travel(self, d0: float, d1: float, g: float) -> tuple[float, float]:
-        """The reference point's travel over a tick from the two wheels' travels ``d0, d1``
-        and the gyro's ``g``, and the extra standard deviation [m] to allow for it.
-
-        On a rigid axle the wheels' travels differ by the turn, ``d1 - d0 = track * g``
-        (``track`` the first wheel's lateral offset from the second), and each wheel with the
-        turn gives the axle's travel: ``d0 + track g / 2`` and ``d1 - track g / 2``,
-        whose mean is the usual ``(d0 + d1) / 2``. Where they disagree by more than
-        ``wheel_consistency`` encoder counts, a wheel is not rolling on the ground (lifted
-        by uneven ground, or skidding): a free wheel keeps turning by its own inertia, so the
-        wheel that turned less is taken, and the disagreement is added to the travel's
-        uncertainty so that the fixes, not the odometry, carry the estimate.
-        """
-        c0 = d0 + 0.5 * self.track * g
-        c1 = d1 - 0.5 * self.track * g
-        gap = abs(c0 - c1)
-        if not (self.track and self._consistency) or gap <= self._consistency:
-            return 0.5 * (d0 + d1), 0.0
-        return (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
 
     def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float,
                  extra: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
