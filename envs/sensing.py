@@ -335,15 +335,19 @@ class Estimator:
         ``G = [[cos m, -d sin m / 2], [sin m, d cos m / 2], [0, 1], [0, 0]]`` (travel noise:
         encoder scale and slip plus quantisation; gyro random walk) and the bias walk."""
         dt = self.dt
-        turn = g - s[3] * dt
-        m = s[2] + 0.5 * turn
+        x, y, th, b = s
+        p00, p01, p02, p03, _, p11, p12, p13, _, _, p22, p23, _, _, _, p33 = P
+        turn = g - b * dt
+        m = th + 0.5 * turn
         cm, sm = math.cos(m), math.sin(m)
-        s = (s[0] + d * cm, s[1] + d * sm, s[2] + turn, s[3])
-        a0, b0 = -d * sm, 0.5 * d * sm * dt
-        a1, b1 = d * cm, -0.5 * d * cm * dt
-        p00, p01, p02, p03 = P[0], P[1], P[2], P[3]
-        p11, p12, p13 = P[5], P[6], P[7]
-        p22, p23, p33 = P[10], P[11], P[15]
+        dc, ds = d * cm, d * sm
+        s = (x + dc, y + ds, th + turn, b)
+        # G[0][1] = -hs, G[1][1] = h1; the products with a negated factor are the negated
+        # products (IEEE rounding is symmetric), so each entry is computed as written above
+        hd = 0.5 * d
+        hs, h1 = hd * sm, hd * cm
+        a0, b0 = -ds, hs * dt  # F02, F03
+        a1, b1 = dc, -(h1 * dt)  # F12, F13
         # u_j = P f_j (f_j the rows of F)
         u00, u01 = p00 + a0 * p02 + b0 * p03, p01 + a0 * p12 + b0 * p13
         u02, u03 = p02 + a0 * p22 + b0 * p23, p03 + a0 * p23 + b0 * p33
@@ -352,28 +356,24 @@ class Estimator:
         u20, u21 = p02 - dt * p03, p12 - dt * p13
         u22, u23 = p22 - dt * p23, p23 - dt * p33
         u10 = p01 + a1 * p02 + b1 * p03
-        # M_ij = f_i . u_j
+        # M_ij = f_i . u_j; M_03 = u03, M_13 = u13 and M_23 = u23 (the last row of F is e_3)
         m00 = u00 + a0 * u02 + b0 * u03
         m01 = u10 + a0 * u12 + b0 * u13
         m02 = u20 + a0 * u22 + b0 * u23
-        m03 = p03 + a0 * p23 + b0 * p33
         m11 = u11 + a1 * u12 + b1 * u13
         m12 = u21 + a1 * u22 + b1 * u23
-        m13 = p13 + a1 * p23 + b1 * p33
         m22 = u22 - dt * u23
-        m23 = p23 - dt * p33
-        sd = self.sensors.odometry_scale * abs(d) + self._quant + extra
+        sd = self._scale * abs(d) + self._quant + extra
         sd2, sg2 = sd * sd, self._sg2
-        h0, h1 = -0.5 * d * sm, 0.5 * d * cm  # G[0][1], G[1][1]
-        m00 += sd2 * cm * cm + sg2 * h0 * h0
-        m01 += sd2 * cm * sm + sg2 * h0 * h1
+        sgs = sg2 * hs
+        m00 += sd2 * cm * cm + sgs * hs
+        m01 += sd2 * cm * sm - sgs * h1
         m11 += sd2 * sm * sm + sg2 * h1 * h1
-        m02 += sg2 * h0
+        m02 -= sgs
         m12 += sg2 * h1
         m22 += sg2
-        m33 = p33 + self._walk2
-        return s, (m00, m01, m02, m03, m01, m11, m12, m13, m02, m12, m22, m23,
-                   m03, m13, m23, m33)
+        return s, (m00, m01, m02, u03, m01, m11, m12, u13, m02, m12, m22, u23,
+                   u03, u13, u23, p33 + self._walk2)
 
     def _updated(self, s: tuple[float, ...], P: tuple[float, ...], nu: Sequence[float],
                  Si: list[list[float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
