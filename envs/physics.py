@@ -239,6 +239,7 @@ class VehiclePhysics(dm_mujoco.Physics):
         # Fresh list and array each tick (never mutated afterwards), so observations and
         # samples need no copies.
         self._state_list = state
+        self._qpos_list = q  # fresh each tick: what the encoders of envs.sensing read
         self.state = np.array(state)
         # Velocity sensors and body poses are those of the end state: ``step`` ends with
         # mj_step1 (and ``place_state`` with mj_forward).

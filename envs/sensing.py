@@ -62,7 +62,8 @@ import numpy as np
 
 from envs.angles import wrap_angle
 
-__all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "estimation_errors"]
+__all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "pose_covariances",
+           "estimation_errors"]
 
 SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
@@ -312,6 +313,12 @@ class Estimator:
         return np.array(self._P).reshape(4, 4)
 
     @property
+    def covariance(self) -> tuple[float, ...]:
+        """The (4, 4) covariance of the estimate, row-major (16 floats; its pose block:
+        :func:`pose_covariances`)."""
+        return self._P
+
+    @property
     def pose_covariance(self) -> tuple[float, ...]:
         """The covariance of the estimated ``(x, y, theta)``, row-major (9 floats)."""
         P = self._P
@@ -506,6 +513,12 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
     joints = [vehicle.qadr[j] for j in (*vehicle.steer_joints, *vehicle._extra_joints())]
     return Estimator(mode, sensors, dt, (qadr[0], qadr[1]), (radius[0], radius[1]),
                      tuple(joints), seed=int(seed), track=lateral[0] - lateral[1])
+
+
+def pose_covariances(covariances: Sequence[Sequence[float]]) -> np.ndarray:
+    """(N, 3, 3): the covariances of the estimated ``(x, y, theta)`` in N covariances of the
+    estimate (16 floats each, row-major, as :attr:`Estimator.covariance`)."""
+    return np.array(covariances, dtype=float).reshape(-1, 4, 4)[:, :3, :3].copy()
 
 
 def estimation_errors(traj: Any, system: Any) -> dict[str, float] | None:

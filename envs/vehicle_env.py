@@ -26,7 +26,7 @@ from envs.drift_free import DriftFreeSystem
 from envs.model import MODEL_OPTIONS, load_model
 from envs.physics import RUNNING, VehicleEnvironment, VehiclePhysics, VehicleTask
 from envs.scenes import Obstacles, Scene
-from envs.sensing import SENSING, Estimator, SensorModel, make_estimator
+from envs.sensing import SENSING, Estimator, SensorModel, make_estimator, pose_covariances
 from envs.terrain import PUSH_OPTIONS, Push, Terrain
 from envs.trajectory import (
     COLLISION,
@@ -74,8 +74,9 @@ class _OpenLoop:
 
 EXTRA_CHANNELS = (("estimate", (-1,)), ("estimate_covariance", (3, 3)), ("push_force", (2,)))
 """The optional per-tick channels of a physics rollout, in the order of a sample's ``extra``:
-what the controller saw (``sensing`` other than ideal), the covariance of its pose, the push
-on the root body (``envs.terrain.Push``)."""
+what the controller saw (``sensing`` other than ideal), the covariance of its pose (a sample
+keeps the estimate's whole covariance, ``Estimator.covariance``, whose pose block is taken
+when the samples are stacked), the push on the root body (``envs.terrain.Push``)."""
 
 
 class _Samples:
@@ -190,8 +191,9 @@ def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: Veh
     if N and extra[0] is not None:
         for k, (name, shape) in enumerate(EXTRA_CHANNELS):
             if extra[0][k] is not None:
-                channels[name] = np.array([e[k] for e in extra], dtype=float).reshape(
-                    N, *shape)
+                values = [e[k] for e in extra]
+                channels[name] = (pose_covariances(values) if name == "estimate_covariance"
+                                  else np.array(values, dtype=float).reshape(N, *shape))
     return Trajectory(
         system=system.name, backend=backend, t=np.array(t, dtype=float),
         x=np.array(x, dtype=float).reshape(N, system.n),
@@ -326,9 +328,12 @@ class VehicleEnv:
             xfrc = phys._d.xfrc_applied
             root = phys.model.ptr.body(self.vehicle.root_body).id
         if est is not None:
-            qpos = phys._qpos.tolist()  # the encoders' reading of the last measurement
+            qpos = phys._qpos_list  # the encoders' reading of the last measurement
             est.reset(qpos, *self._root_pose())
-            x_seen = np.array(est.state(vehicle, qpos))
+            seen = est.state(vehicle, qpos)
+            x_seen = np.array(seen)
+            est_update, est_state = est.update, est.state
+            rq = phys._root_qadr
         else:
             x_seen = x
         controller.reset(x_seen.copy(), t0)
@@ -395,7 +400,8 @@ class VehicleEnv:
                 if t >= t_final - 1e-9:
                     break
                 if est is not None:
-                    x_seen = np.array(est.state(vehicle, qpos))
+                    seen = est_state(vehicle, qpos)  # a fresh list, kept by the sample
+                    x_seen = np.array(seen)
                 else:
                     x_seen = x
                 try:
@@ -417,8 +423,8 @@ class VehicleEnv:
                 try:
                     phys._actuate(ul)
                     extra = None if extras is False else (
-                        x_seen.tolist() if est is not None else None,
-                        est.pose_covariance if est is not None else None,
+                        seen if est is not None else None,
+                        est.covariance if est is not None else None,
                         f if push is not None else None)
                     samples.add(t, phys, phys._applied, phase, diag, extra)
                     last_t = t
@@ -431,9 +437,9 @@ class VehicleEnv:
                 phys.measure()
                 if obstacles is not None:
                     obstacles.update(t + dt, phys._d)
-                if est is not None:
-                    qpos = phys._qpos.tolist()
-                    est.update(qpos, *self._root_pose())
+                if est is not None:  # the root pose as _root_pose reads it
+                    qpos = phys._qpos_list
+                    est_update(qpos, qpos[rq], qpos[rq + 1], phys._yaw)
                 k += 1
         except KeyboardInterrupt:
             status, reason = INTERRUPTED, "interrupted by the user (KeyboardInterrupt)"
@@ -444,7 +450,7 @@ class VehicleEnv:
         if last_t < t_end - 1e-12:  # the state reached at t_end (not after a failed step)
             extra = None if extras is False else (
                 est.state(vehicle, phys._qpos.tolist()) if est is not None else None,
-                est.pose_covariance if est is not None else None,
+                est.covariance if est is not None else None,
                 (0.0, 0.0) if push is not None else None)
             samples.add(t_end, phys, [0.0] * m, phase, diag, extra)
         if obstacles is not None:
