@@ -515,10 +515,10 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
                      tuple(joints), seed=int(seed), track=lateral[0] - lateral[1])
 
 
-def pose_covariances(covariances: Sequence[Sequence[float]]) -> np.ndarray:
+def pose_covariances(covariances: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
     """(N, 3, 3): the covariances of the estimated ``(x, y, theta)`` in N covariances of the
     estimate (16 floats each, row-major, as :attr:`Estimator.covariance`)."""
-    return np.array(covariances, dtype=float).reshape(-1, 4, 4)[:, :3, :3].copy()
+    return np.asarray(covariances, dtype=float).reshape(-1, 4, 4)[:, :3, :3].copy()
 
 
 def estimation_errors(traj: Any, system: Any) -> dict[str, float] | None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import struct
 from itertools import chain
 from operator import itemgetter, mul, sub
 from dataclasses import dataclass
@@ -173,6 +174,16 @@ def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
     return {key: columns[j] for j, key in enumerate(keys)}
 
 
+def _float_rows(rows: list[Sequence[float]]) -> np.ndarray:
+    """(N, k) float64 array of N rows of k Python floats, packed in one call: ``np.array``
+    of a list of sequences finds their shape and converts them element by element, several
+    times slower for the short rows of a channel."""
+    n, k = len(rows), len(rows[0])
+    out = np.empty((n, k))
+    struct.pack_into(f"{n * k}d", out, 0, *chain.from_iterable(rows))
+    return out
+
+
 def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
              status: str, reason: str, n_commands: int, meta: dict) -> Trajectory:
     """The :class:`~envs.trajectory.Trajectory` of the sample rows of :class:`_Samples`."""
@@ -191,9 +202,9 @@ def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: Veh
     if N and extra[0] is not None:
         for k, (name, shape) in enumerate(EXTRA_CHANNELS):
             if extra[0][k] is not None:
-                values = [e[k] for e in extra]
+                values = _float_rows([e[k] for e in extra])
                 channels[name] = (pose_covariances(values) if name == "estimate_covariance"
-                                  else np.array(values, dtype=float).reshape(N, *shape))
+                                  else values.reshape(N, *shape))
     return Trajectory(
         system=system.name, backend=backend, t=np.array(t, dtype=float),
         x=np.array(x, dtype=float).reshape(N, system.n),
