@@ -295,10 +295,12 @@ class Estimator:
     def state(self, vehicle: Any, qpos: Sequence[float]) -> list[float]:
         """The estimated kinematic state: the estimated pose with the joint angles of the
         quantised joint encoders (through the vehicle's own ``read_state``)."""
-        q = list(qpos)
-        step = self._joint_step
-        for a in self.joint_qadr:  # as _quantise
-            q[a] = step * math.floor(q[a] / step)
+        q = qpos
+        if self.joint_qadr:
+            q = list(qpos)
+            step = self._joint_step
+            for a in self.joint_qadr:  # as _quantise
+                q[a] = step * math.floor(q[a] / step)
         s = self._s
         return vehicle.read_state(q, s[0], s[1], s[2])
 
@@ -356,7 +358,8 @@ class Estimator:
         a0, b0 = -ds, hs * dt  # F02, F03
         a1, b1 = dc, -(h1 * dt)  # F12, F13
         # u_j = P f_j (f_j the rows of F)
-        u00, u01 = p00 + a0 * p02 + b0 * p03, p01 + a0 * p12 + b0 * p13
+        # ((P f_0)_1 is not needed: M_01 is f_0 . u_1)
+        u00 = p00 + a0 * p02 + b0 * p03
         u02, u03 = p02 + a0 * p22 + b0 * p23, p03 + a0 * p23 + b0 * p33
         u11 = p11 + a1 * p12 + b1 * p13
         u12, u13 = p12 + a1 * p22 + b1 * p23, p13 + a1 * p23 + b1 * p33
