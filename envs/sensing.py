@@ -394,27 +394,73 @@ class Estimator:
         R0, R1, R2 = self._r_diag
         nu0, nu1, nu2 = nu
         (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
-        K = [(p0 * a00 + p1 * a10 + p2 * a20, p0 * a01 + p1 * a11 + p2 * a21,
-              p0 * a02 + p1 * a12 + p2 * a22)
-             for p0, p1, p2 in (P[0:3], P[4:7], P[8:11], P[12:15])]
-        s = tuple(si + (k0 * nu0 + k1 * nu1 + k2 * nu2) for si, (k0, k1, k2) in zip(s, K))
+        x0, x1, x2, x3 = s
+        (p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23,
+         p30, p31, p32, p33) = P
+        # K = P H^T S^-1: row i from P's row i, first three columns
+        k00 = p00 * a00 + p01 * a10 + p02 * a20
+        k01 = p00 * a01 + p01 * a11 + p02 * a21
+        k02 = p00 * a02 + p01 * a12 + p02 * a22
+        k10 = p10 * a00 + p11 * a10 + p12 * a20
+        k11 = p10 * a01 + p11 * a11 + p12 * a21
+        k12 = p10 * a02 + p11 * a12 + p12 * a22
+        k20 = p20 * a00 + p21 * a10 + p22 * a20
+        k21 = p20 * a01 + p21 * a11 + p22 * a21
+        k22 = p20 * a02 + p21 * a12 + p22 * a22
+        k30 = p30 * a00 + p31 * a10 + p32 * a20
+        k31 = p30 * a01 + p31 * a11 + p32 * a21
+        k32 = p30 * a02 + p31 * a12 + p32 * a22
+        s = (x0 + (k00 * nu0 + k01 * nu1 + k02 * nu2),
+             x1 + (k10 * nu0 + k11 * nu1 + k12 * nu2),
+             x2 + (k20 * nu0 + k21 * nu1 + k22 * nu2),
+             x3 + (k30 * nu0 + k31 * nu1 + k32 * nu2))
         # I - K H: rows (i0, i1, i2) with a fourth column of 0 (1 in the last row); the
         # products with those exact zeros and ones are left out of the sums below, which
         # leaves every sum's value as it is
-        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22), (k30, k31, k32) = K
-        IKH = ((1.0 - k00, 0.0 - k01, 0.0 - k02), (0.0 - k10, 1.0 - k11, 0.0 - k12),
-               (0.0 - k20, 0.0 - k21, 1.0 - k22), (0.0 - k30, 0.0 - k31, 0.0 - k32))
-        P0, P1, P2, P3 = P[0:4], P[4:8], P[8:12], P[12:16]
-        A = [[r0 * P0[j] + r1 * P1[j] + r2 * P2[j] for j in range(4)] for r0, r1, r2 in IKH]
-        A[3] = [a + P3[j] for j, a in enumerate(A[3])]
-        out = []
-        for (A0, A1, A2, A3), (c0, c1, c2) in zip(A, K):
-            c0, c1, c2 = c0 * R0, c1 * R1, c2 * R2  # a row of K R
-            for (i0, i1, i2), (k0, k1, k2) in zip(IKH[:3], K[:3]):
-                out.append((A0 * i0 + A1 * i1 + A2 * i2) + (c0 * k0 + c1 * k1 + c2 * k2))
-            (i0, i1, i2), (k0, k1, k2) = IKH[3], K[3]  # the last column: I - K H's 1 there
-            out.append((A0 * i0 + A1 * i1 + A2 * i2 + A3) + (c0 * k0 + c1 * k1 + c2 * k2))
-        return s, tuple(out)
+        i00, i01, i02 = 1.0 - k00, 0.0 - k01, 0.0 - k02
+        i10, i11, i12 = 0.0 - k10, 1.0 - k11, 0.0 - k12
+        i20, i21, i22 = 0.0 - k20, 0.0 - k21, 1.0 - k22
+        i30, i31, i32 = 0.0 - k30, 0.0 - k31, 0.0 - k32
+        # A = (I - K H) P
+        A00 = i00 * p00 + i01 * p10 + i02 * p20
+        A01 = i00 * p01 + i01 * p11 + i02 * p21
+        A02 = i00 * p02 + i01 * p12 + i02 * p22
+        A03 = i00 * p03 + i01 * p13 + i02 * p23
+        A10 = i10 * p00 + i11 * p10 + i12 * p20
+        A11 = i10 * p01 + i11 * p11 + i12 * p21
+        A12 = i10 * p02 + i11 * p12 + i12 * p22
+        A13 = i10 * p03 + i11 * p13 + i12 * p23
+        A20 = i20 * p00 + i21 * p10 + i22 * p20
+        A21 = i20 * p01 + i21 * p11 + i22 * p21
+        A22 = i20 * p02 + i21 * p12 + i22 * p22
+        A23 = i20 * p03 + i21 * p13 + i22 * p23
+        A30 = i30 * p00 + i31 * p10 + i32 * p20 + p30
+        A31 = i30 * p01 + i31 * p11 + i32 * p21 + p31
+        A32 = i30 * p02 + i31 * p12 + i32 * p22 + p32
+        A33 = i30 * p03 + i31 * p13 + i32 * p23 + p33
+        # (I - K H) P (I - K H)^T + K R K^T, entry by entry (c: the rows of K R)
+        c0, c1, c2 = k00 * R0, k01 * R1, k02 * R2
+        m00 = (A00 * i00 + A01 * i01 + A02 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m01 = (A00 * i10 + A01 * i11 + A02 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m02 = (A00 * i20 + A01 * i21 + A02 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m03 = (A00 * i30 + A01 * i31 + A02 * i32 + A03) + (c0 * k30 + c1 * k31 + c2 * k32)
+        c0, c1, c2 = k10 * R0, k11 * R1, k12 * R2
+        m10 = (A10 * i00 + A11 * i01 + A12 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m11 = (A10 * i10 + A11 * i11 + A12 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m12 = (A10 * i20 + A11 * i21 + A12 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m13 = (A10 * i30 + A11 * i31 + A12 * i32 + A13) + (c0 * k30 + c1 * k31 + c2 * k32)
+        c0, c1, c2 = k20 * R0, k21 * R1, k22 * R2
+        m20 = (A20 * i00 + A21 * i01 + A22 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m21 = (A20 * i10 + A21 * i11 + A22 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m22 = (A20 * i20 + A21 * i21 + A22 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m23 = (A20 * i30 + A21 * i31 + A22 * i32 + A23) + (c0 * k30 + c1 * k31 + c2 * k32)
+        c0, c1, c2 = k30 * R0, k31 * R1, k32 * R2
+        m30 = (A30 * i00 + A31 * i01 + A32 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m31 = (A30 * i10 + A31 * i11 + A32 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m32 = (A30 * i20 + A31 * i21 + A32 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m33 = (A30 * i30 + A31 * i31 + A32 * i32 + A33) + (c0 * k30 + c1 * k31 + c2 * k32)
+        return s, (m00, m01, m02, m03, m10, m11, m12, m13,
+                   m20, m21, m22, m23, m30, m31, m32, m33)
 
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
