@@ -145,7 +145,7 @@ class SensorModel:
 
 
 _NOISE_BLOCK = 256
-"""Gyro noise draws per call of the generator."""
+"""Noise draws per call of a generator: the gyro's one per tick, the fixes' three per fix."""
 
 
 def _quantise(angle: float, counts: int) -> float:
@@ -221,6 +221,7 @@ class Estimator:
         # drawn in blocks: the same stream as one draw per tick, without a call per tick
         self._gyro_noise: list[float] = []
         self._rng = np.random.default_rng(fixes)
+        self._fix_noise: list[float] = []
         self._bias = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
         self._bias_tick = self._bias * self.dt
         self._wheels = self._read_wheels(qpos)
@@ -467,7 +468,14 @@ class Estimator:
         the ticks since again."""
         c = self.sensors
         tx, ty, tyaw = self._odometry[0][3]
-        n0, n1, n2 = self._rng.standard_normal(3).tolist()
+        if c.outlier_probability > 0:  # the stream interleaves the outliers' draws
+            n0, n1, n2 = self._rng.standard_normal(3).tolist()
+        else:  # in blocks, as the gyro noise: the same stream as three draws per fix
+            noise = self._fix_noise
+            if not noise:
+                noise = self._fix_noise = self._rng.standard_normal(
+                    3 * _NOISE_BLOCK).tolist()[::-1]
+            n0, n1, n2 = noise.pop(), noise.pop(), noise.pop()
         q0, q1, q2 = self._r_sqrt
         z0, z1, z2 = tx + n0 * q0, ty + n1 * q1, tyaw + n2 * q2
         if c.outlier_probability > 0 and self._rng.random() < c.outlier_probability:
