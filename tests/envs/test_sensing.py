@@ -176,6 +176,19 @@ def env_system(name):
     return systems.get(name)
 
 
+def test_the_recorded_channels_are_what_the_estimator_holds():
+    """The samples keep the estimate's whole covariance and take its pose block when they are
+    stacked: the last sample's channels are the estimator's state and pose covariance at the
+    end, exactly."""
+    env, tr = _park("trailer_robot", "guiding", "fused", seed=3, t_final=2.0, tol=-1.0)
+    est = env.estimator
+    assert tr.channels["estimate_covariance"].shape == (len(tr), 3, 3)
+    assert tr.channels["estimate_covariance"][-1].ravel().tolist() == list(est.pose_covariance)
+    qpos = env.physics._qpos.tolist()
+    assert tr.channels["estimate"][-1].tolist() == est.state(env.vehicle, qpos)
+    np.testing.assert_array_equal(est.P[:3, :3], tr.channels["estimate_covariance"][-1])
+
+
 def test_estimator_rejects_a_latency_off_the_tick():
     with pytest.raises(ValueError, match="multiple of the control tick"):
         Estimator("fused", SensorModel(fix_latency=0.015), 0.01, (0, 1), (0.1, 0.1), ())
