@@ -209,6 +209,7 @@ class Estimator:
         self._wheel_step = 2.0 * math.pi / c.wheel_counts  # as _quantise's step
         self._joint_step = 2.0 * math.pi / c.joint_counts
         self._fused = self.mode == "fused"
+        self._streams: tuple | None = None  # the noise streams of the seed (reset)
 
     # -- run ---------------------------------------------------------------------------------
     def reset(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -216,13 +217,17 @@ class Estimator:
         (``fused``), with the encoders' first readings."""
         c = self.sensors
         # one stream per noise source, so that changing one sensor leaves the others' draws
-        bias, gyro, fixes = np.random.SeedSequence(self.seed).spawn(3)
+        key = (self.seed, c.gyro_bias)
+        if self._streams is None or self._streams[0] != key:  # the same for every run
+            bias, gyro, fixes = np.random.SeedSequence(self.seed).spawn(3)
+            drawn = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
+            self._streams = (key, gyro, fixes, drawn)
+        _, gyro, fixes, self._bias = self._streams
         self._gyro_rng = np.random.default_rng(gyro)
         # drawn in blocks: the same stream as one draw per tick, without a call per tick
         self._gyro_noise: list[float] = []
         self._rng = np.random.default_rng(fixes)
         self._fix_noise: list[float] = []
-        self._bias = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
         self._bias_tick = self._bias * self.dt
         self._wheels = self._read_wheels(qpos)
         self._yaw_true = yaw

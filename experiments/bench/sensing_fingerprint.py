@@ -9,7 +9,8 @@ the estimator produced; ``compare A.json B.json`` names every run whose fingerpr
 The runs (:func:`runs`): every vehicle with its speed controller (``speed.SPEED_CONTROLLERS``,
 parallel start, no convergence stop) under ``odometry`` and ``fused`` sensing on two seeds;
 fused runs with outlier fixes rejected by the gate, with a fix latency longer than the fix
-period, with a push that slides the vehicle; the ``nhpark run --json`` summary of a recorded
+period, with a push that slides the vehicle, a second run of an environment; the
+``nhpark run --json`` summary of a recorded
 fused run (its wall time and recording path left out) and the recorded estimate, its
 ellipses and its path; and estimators driven directly
 through the guards that closed loops rarely reach: a lost estimate that relocks on the fixes
@@ -42,7 +43,7 @@ def _digest(*arrays: Any) -> str:
     return h.hexdigest()
 
 
-def _closed_loop(vehicle: str, mode: str, seed: int, **options: Any) -> dict:
+def _closed_loop(vehicle: str, mode: str, seed: int, runs: int = 1, **options: Any) -> dict:
     import controllers
     import envs
     from experiments import scenarios
@@ -54,7 +55,9 @@ def _closed_loop(vehicle: str, mode: str, seed: int, **options: Any) -> dict:
     env = envs.make(vehicle, "mujoco", sensing=mode, sensing_seed=seed,
                     sensors=sensors or None, **options)
     x0 = scenarios.parking_cases(vehicle)["parallel"]
-    tr = env.rollout(controllers.make(env, SPEED_CONTROLLERS[vehicle]), x0, HORIZON, tol=-1.0)
+    for _ in range(runs):  # the last run is fingerprinted (runs > 1: an env used again)
+        tr = env.rollout(controllers.make(env, SPEED_CONTROLLERS[vehicle]), x0, HORIZON,
+                         tol=-1.0)
     est = env.estimator
     s = tr.meta["sensing"]
     return {"estimate": _digest(tr.channels["estimate"], tr.channels["estimate_covariance"]),
@@ -153,6 +156,7 @@ def runs() -> Iterator[tuple[str, Callable[[], dict]]]:
     yield "unicycle/fused/push", lambda: _closed_loop(
         "unicycle", "fused", 1, push_force=400.0, push_direction=90.0, push_time=1.0,
         push_duration=0.5)
+    yield "fwd_car/fused/seed0/second-run", lambda: _closed_loop("fwd_car", "fused", 0, runs=2)
     yield "fwd_car/summary", lambda: _summary("fwd_car", 8)
     yield "driven/relock", lambda: _driven("relock")
     yield "driven/spin", lambda: _driven("spin")
