@@ -9,10 +9,9 @@ the estimator produced; ``compare A.json B.json`` names every run whose fingerpr
 The runs (:func:`runs`): every vehicle with its speed controller (``speed.SPEED_CONTROLLERS``,
 parallel start, no convergence stop) under ``odometry`` and ``fused`` sensing on two seeds;
 fused runs with outlier fixes rejected by the gate, with a fix latency longer than the fix
-period, with a push that slides the vehicle, a second run of an environment; the
-``nhpark run --json`` summary of a recorded
-fused run (its wall time and recording path left out) and the recorded estimate, its
-ellipses and its path; and estimators driven directly
+period, with a push that slides the vehicle, and a second run of an environment; the
+``nhpark run --json`` summary of a recorded fused run (its wall time and recording path left
+out) and the recorded estimate, its ellipses and its path; and estimators driven directly
 through the guards that closed loops rarely reach: a lost estimate that relocks on the fixes
 and a wheel spinning off the ground (as ``tests/envs/test_sensing.py`` makes them).
 """
