@@ -15,15 +15,21 @@ the ideal run's in the same repetition:
 * ``replayed inputs``: the ideal run's inputs are replayed (``speed.Replay``) in every mode,
   so the physics steps match and the ratio is the sensing model's own cost over the
   testbed without a controller.
+
+``python -m experiments.bench.sensing_cost [--quick] [--vehicles a,b] [--repeats N]`` prints
+the table alone, with the horizon and repetitions of ``nhpark bench`` (``--quick``: of
+``nhpark bench --quick``).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import statistics
+import sys
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -102,3 +108,35 @@ def format_sensing(results: dict) -> str:
                          f"{c['odometry_us_per_tick']:.1f} | {c['fused_us_per_tick']:.1f} | "
                          f"**{c['odometry_over_ideal']:.2f}** | **{c['fused_over_ideal']:.2f}** |")
     return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The Sensing table of ``nhpark bench`` alone (module docstring)."""
+    from experiments.bench.config import VEHICLES, BenchConfig
+
+    parser = argparse.ArgumentParser(prog="python -m experiments.bench.sensing_cost",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="the horizon and repetitions of nhpark bench --quick")
+    parser.add_argument("--vehicles", default=",".join(VEHICLES),
+                        help=f"comma-separated (default: {','.join(VEHICLES)})")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help="interleaved repetitions (default: the bench's)")
+    args = parser.parse_args(argv)
+    vehicles = [v.strip() for v in args.vehicles.split(",") if v.strip()]
+    unknown = [v for v in vehicles if v not in VEHICLES]
+    if unknown or not vehicles:
+        parser.error(f"unknown vehicle(s) {', '.join(unknown) or '(none given)'}; valid: "
+                     f"{', '.join(VEHICLES)}")
+    config = BenchConfig.quick() if args.quick else BenchConfig()
+    repeats = config.speed_repeats if args.repeats is None else args.repeats
+    if repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {repeats}")
+    results = {"sensing_cost": {v: sensing_cost(v, config.speed_horizon, repeats)
+                                for v in vehicles}}
+    print(format_sensing(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -110,6 +110,15 @@ def test_sensing_cost_times_every_estimating_mode_against_ideal_per_tick():
     assert table.count("| fwd_car | guiding-parallel |") == 2
 
 
+@pytest.mark.parametrize("argv,message", [(["--vehicles", "bus"], "valid: unicycle"),
+                                          (["--repeats", "0"], "at least 1")])
+def test_sensing_cost_command_rejects_bad_input_in_one_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        sensing_cost.main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err.strip().splitlines()[-1]
+
+
 @pytest.mark.parametrize("vehicle", ["unicycle", "fire_truck"])
 def test_env_overhead_bench_times_the_same_physics_bare_and_through_the_env(vehicle):
     """experiments/bench/env_overhead.py (docs/vehicles.md): the bare loop replays the environment's
