@@ -46,6 +46,8 @@ from typing import Callable, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+_FLOAT = np.dtype(float)
+
 CONTROL_TIMESTEP = 0.01
 """The control tick [s] of a sampled loop: the MuJoCo vehicles' default, the hold of the smooth
 baselines' ``held`` variants and the tick of a perturbed loop on the ideal model."""
@@ -104,6 +106,9 @@ class Command:
     def input(self, t: float, x: np.ndarray | None = None) -> np.ndarray:
         """The input vector at absolute time ``t`` with the state ``x`` (needed by a feedback
         command, ignored otherwise)."""
+        u = self.u
+        if type(u) is np.ndarray and u.dtype is _FLOAT:
+            return u  # what np.asarray(u, dtype=float) returns for it: u itself
         if self.feedback is not None:
             if x is None:
                 raise ValueError(f"command of phase {self.phase!r} is a state feedback "

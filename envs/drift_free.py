@@ -240,6 +240,8 @@ class DriftFreeSystem:
         self._G_scalar = sp.lambdify(self.symbols, self.G_sym.tolist(), modules="math")
         self._G_batch: Callable | None = None
         self._euler: Callable | None = None
+        self._held_steps: dict[tuple[int, ...], Callable] = {}
+        self._finite_entries: bool | None = None
         self._support: tuple[tuple[int, ...], ...] | None = None
         if self.domain:
             exprs = [c.expr for c in self.domain]
@@ -350,9 +352,61 @@ class DriftFreeSystem:
             x = euler(*x, u, h) if 0.0 not in x else self.euler_step(x, u, h)
         return x
 
-    def _euler_function(self) -> Callable | bool:
-        """The generated step of :meth:`euler_step`, or ``False`` where a row of ``G`` has
-        other than one nonzero entry (or a state name is not a plain identifier)."""
+    def held_euler_step(self, u: Sequence[float]) -> Callable[[Sequence[float], float],
+                                                              list[float]]:
+        """``(x, h) -> euler_step(x, u, h)`` for one input ``u`` held fixed, with its bits.
+
+        Where the generated step of :meth:`euler_step` applies to ``x`` (no zero component,
+        every row of ``G`` one nonzero entry) and ``x`` is finite, a row whose input is zero
+        is ``x_i + h * (g_i(x) * 0) = x_i``, since ``g_i(x)`` is finite there: ``G``'s entries
+        are polynomials and ``sin``, ``cos``, ``tan``, ``sec`` of them (checked; otherwise
+        every row is evaluated). The function generated for ``u`` therefore evaluates only
+        the rows of its nonzero inputs; other states take :meth:`euler_step`.
+        """
+        u = [float(v) for v in u]
+        euler_step = self.euler_step
+        euler = self._euler
+        if euler is None:
+            euler = self._euler = self._euler_function()
+        total = sum(u)
+        if euler is False or total - total != 0.0:
+            return lambda x, h: euler_step(x, u, h)
+        if self._finite_entries is None:
+            self._finite_entries = self._entries_finite()
+        zero = tuple(j for j, v in enumerate(u) if v == 0.0) if self._finite_entries else ()
+        held = self._held_steps.get(zero)
+        if held is None:
+            held = self._held_steps[zero] = self._compile_euler(self._euler_source(zero))
+
+        def step(x: Sequence[float], h: float) -> list[float]:
+            if 0.0 not in x:
+                s = sum(x)
+                if s - s == 0.0:  # every component finite
+                    return held(*x, u, h)
+            return euler_step(x, u, h)
+
+        return step
+
+    def _entries_finite(self) -> bool:
+        """Whether every entry of ``G`` is finite at every finite state: built of sums,
+        products, nonnegative integer powers and ``sin``, ``cos``, ``tan``, ``sec`` (a float
+        is never a zero of ``cos``)."""
+        for entry in self.G_sym:
+            for node in sp.preorder_traversal(entry):
+                if isinstance(node, sp.Function) and not isinstance(
+                        node, (sp.sin, sp.cos, sp.tan, sp.sec)):
+                    return False
+                if isinstance(node, sp.Pow) and not (node.exp.is_Integer and node.exp >= 0):
+                    return False
+                if not isinstance(node, (sp.Function, sp.Pow, sp.Add, sp.Mul, sp.Symbol,
+                                         sp.Number)):
+                    return False
+        return True
+
+    def _euler_source(self, zero: tuple[int, ...]) -> str | None:
+        """The source of the generated step, the rows of the inputs ``zero`` left as ``x_i``
+        (:meth:`held_euler_step`); ``None`` where a row of ``G`` has other than one nonzero
+        entry, a state name is not a plain identifier or ``G``'s code is printed otherwise."""
         import inspect
 
         from sympy.printing.pycode import PythonCodePrinter
@@ -360,7 +414,7 @@ class DriftFreeSystem:
         names = [s.name for s in self.symbols]
         if any(len(cols) != 1 for cols in self.G_support) or not all(
                 n.isidentifier() and not n.startswith("_") for n in names):
-            return False
+            return None
         # the printer and the namespace lambdify uses for G's "math" code; the entries must
         # print as they do in G's generated source
         printer = PythonCodePrinter({"fully_qualified_modules": False, "inline": True,
@@ -369,15 +423,24 @@ class DriftFreeSystem:
                                  for row in self.G_sym.tolist()) + "]"
         try:
             if f"return {matrix}\n" not in inspect.getsource(self._G_scalar):
-                return False
+                return None
         except (OSError, TypeError):
-            return False
-        rows = [f"{name} + _h*(({printer.doprint(self.G_sym[i, cols[0]])})*_u[{cols[0]}])"
+            return None
+        rows = [name if cols[0] in zero else
+                f"{name} + _h*(({printer.doprint(self.G_sym[i, cols[0]])})*_u[{cols[0]}])"
                 for i, (name, cols) in enumerate(zip(names, self.G_support))]
-        source = f"def _euler({', '.join(names)}, _u, _h):\n    return [{', '.join(rows)}]\n"
+        return f"def _euler({', '.join(names)}, _u, _h):\n    return [{', '.join(rows)}]\n"
+
+    def _compile_euler(self, source: str) -> Callable:
         namespace = dict(self._G_scalar.__globals__)
         exec(compile(source, f"<{self.name} euler step>", "exec"), namespace)
         return namespace["_euler"]
+
+    def _euler_function(self) -> Callable | bool:
+        """The generated step of :meth:`euler_step`, or ``False`` where a row of ``G`` has
+        other than one nonzero entry (or a state name is not a plain identifier)."""
+        source = self._euler_source(())
+        return False if source is None else self._compile_euler(source)
 
     def G_batch(self, X: np.ndarray) -> np.ndarray:
         """``G`` at many states: ``X`` of shape (N, n) gives an array (N, n, m).

@@ -33,6 +33,8 @@ from envs.drift_free import DriftFreeSystem
 
 __all__ = ["ModelFilter", "filter_gain", "noise_ratio"]
 
+_FLOAT = np.dtype(float)
+
 _SUBSTEP = 0.005
 """Longest Euler step [s] of the prediction between two calls."""
 
@@ -89,6 +91,7 @@ class ModelFilter:
         # per sampling interval: (Euler substeps, their length, filter gain); a sampled loop
         # has a handful of intervals (its tick, up to the rounding of the clock)
         self._intervals: dict[float, tuple[int, float, float]] = {}
+        self._held: tuple[np.ndarray, Callable] | None = None
 
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
         """Start from the measurement ``x0`` at ``t0``, no command in force."""
@@ -99,6 +102,23 @@ class ModelFilter:
     def commanded(self, command: Command) -> None:
         """The command the strategy gave at the last :meth:`update` (used for the prediction)."""
         self._command = command
+
+    def _held_steps(self, x: list[float], u: np.ndarray, h: float, steps: int) -> list[float]:
+        """``steps`` Euler steps of length ``h`` with the constant input ``u``
+        (:meth:`~envs.drift_free.DriftFreeSystem.held_euler_step`, the bits of
+        ``euler_steps``), the step made once for a read-only array (the commands of one step
+        share it), whose values cannot change."""
+        held = self._held
+        if held is not None and held[0] is u:
+            step = held[1]
+        elif not u.flags.writeable and u.base is None:
+            step = self.system.held_euler_step(np.asarray(u, dtype=float).tolist())
+            self._held = (u, step)
+        else:  # an input of this call only
+            return self.system.euler_steps(x, np.asarray(u, dtype=float).tolist(), h, steps)
+        for _ in range(steps):
+            x = step(x, h)
+        return x
 
     def _interval(self, dt: float) -> tuple[int, float, float]:
         """Euler substeps, their length and the filter gain of the interval ``dt``, kept."""
@@ -116,7 +136,7 @@ class ModelFilter:
         step = self.system.euler_step
         if command.feedback is None and not callable(law):
             # the same vector at every step
-            return self.system.euler_steps(x, np.asarray(law, dtype=float).tolist(), h, steps)
+            return self._held_steps(x, np.asarray(law, dtype=float), h, steps)
         # a sinusoid's period gives its input as floats
         values = law.values if type(law) is SinusoidLaw else None
         for j in range(steps):
@@ -134,7 +154,8 @@ class ModelFilter:
 
     def estimate(self, t: float, y: np.ndarray | Sequence[float]) -> list[float]:
         """:meth:`update` as a new list of plain floats."""
-        ys = np.asarray(y, dtype=float).tolist()
+        ys = y.tolist() if type(y) is np.ndarray and y.dtype is _FLOAT else \
+            np.asarray(y, dtype=float).tolist()
         x, t0 = self._x, self._t
         if x is None:
             self.reset(ys, t)
@@ -146,8 +167,7 @@ class ModelFilter:
         if command is not None and t > t0:
             if command.feedback is None and type(command.u) is np.ndarray:
                 # _predict of a constant command (its input the same vector at every step)
-                x = self.system.euler_steps(x, np.asarray(command.u, dtype=float).tolist(), h,
-                                            steps)
+                x = self._held_steps(x, command.u, h, steps)
             else:
                 x = self._predict(x, t0, steps, h)
         estimate = self._relax(x, ys, k)

@@ -7,20 +7,22 @@ car strategies of ``controllers.guiding.car``) is written in it: a :class:`Guard
 generator that yields steps in the order the thesis lists them and receives the state at which
 each one ended -- into a feedback that decides from the measured state at every call.
 
-What a real vehicle needs around the thesis algorithm is shared through
-:class:`Practicalities`: input bounds (scale, never clip), the speed scaling of Remark 2.3,
-tolerances for switching surfaces, the impasse set and termination (Remark 2.4), the
-disturbance test that sends the strategy back to Step 1, and the bound on cycles.
+What a real vehicle needs around the thesis algorithm (input bounds, the speed scaling of
+Remark 2.3, tolerances, the disturbance test, the bound on cycles, the approach factor) is
+:class:`~controllers.guiding.practicalities.Practicalities`, re-exported here.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
 
+# The practicalities are re-exported: the strategies are declared with them from here.
+from controllers.guiding.practicalities import (  # noqa: F401
+    PRACTICALITY_DEFAULTS, SPEED_SCALINGS, Practicalities, split_practicalities)
 from controllers.guiding.primitives import InputBounds, sign
 from envs.control import Command, ControllerFailure
 from envs.drift_free import DriftFreeSystem
@@ -28,109 +30,8 @@ from envs.drift_free import DriftFreeSystem
 Guard = Callable[[np.ndarray], float]
 _FLOAT = np.dtype(float)
 
-SPEED_SCALINGS = ("none", "V")
 DONE_HYSTERESIS = 2.0
 """Once ``V <= eps`` (phase "done"), the strategy restarts only when V exceeds this many eps."""
-
-
-@dataclass(frozen=True)
-class Practicalities:
-    """What a real vehicle needs around the thesis algorithm, with defaults.
-
-    Attributes:
-        input_bounds: largest magnitude of each input (scalar for all, or one per input);
-            the whole input vector is scaled into them (direction kept, path unchanged, only
-            re-timed). ``None``: unbounded (unit controls of the thesis).
-        speed_scaling: ``"none"`` or ``"V"``: multiply every active control by the current
-            guiding function V (Remark 2.3; the thesis' car simulation). Same path, but
-            convergence becomes asymptotic in time.
-        scale_period: with ``speed_scaling="V"``, the controller is asked again after this
-            long so that the factor follows V (the ideal model re-evaluates; the path is the
-            same because all controls share one positive factor).
-        switch_tol: a step ends when its guard, signed by its value at the step's start, is
-            ``<= switch_tol``; a step whose guard is already that small is skipped
-            (docs/thesis/guiding_functions.md#common-primitives).
-        impasse_tol: membership of the impasse set T is tested with this tolerance
-            (Remark 2.4: practical stabilisation to a neighbourhood).
-        eps: termination ``V(x) <= eps`` ("stop if p = 0"); the command is then zero input
-            with phase ``"done"``.
-        disturbance_tol: a step moves only some coordinates; if another one drifts from its
-            value at the step's start by more than this, the state was pushed off the
-            manoeuvre and the strategy re-enters Step 1.
-        max_cycles: bound on Step-2 cycles (entries into Step 2b); exceeding it raises
-            :class:`envs.control.ControllerFailure`.
-        max_step1_passes: bound on consecutive Step-1 passes that end outside T.
-        approach_time: ``None`` (off), or a time ``T`` [s]: near the zero of a step's guard
-            every input is scaled by ``max(approach_floor, tau / T)``, ``tau`` the time to that
-            zero at the current (bounded) rate. A retiming like Remark 2.3 (same path): a
-            sampled vehicle reaches each switching surface at ``approach_floor`` of its speed,
-            so it stops ``1/approach_floor`` times closer past the surface. Not a registry
-            default of the ideal model (only of sampled loops that need it).
-        approach_floor: the smallest factor of ``approach_time`` (in ``(0, 1]``).
-    """
-
-    input_bounds: float | tuple[float, ...] | None = None
-    speed_scaling: str = "none"
-    scale_period: float = 0.05
-    switch_tol: float = 1e-10
-    impasse_tol: float = 1e-8
-    eps: float = 1e-22
-    disturbance_tol: float = 1e-7
-    max_cycles: int = 50
-    max_step1_passes: int = 20
-    approach_time: float | None = None
-    approach_floor: float = 0.1
-
-    def __post_init__(self) -> None:
-        if self.speed_scaling not in SPEED_SCALINGS:
-            raise ValueError(
-                f"unknown speed_scaling {self.speed_scaling!r}; valid: {', '.join(SPEED_SCALINGS)}"
-            )
-        for name in ("scale_period", "switch_tol", "impasse_tol", "eps", "disturbance_tol"):
-            value = getattr(self, name)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        for name in ("max_cycles", "max_step1_passes"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if self.approach_time is not None and not (
-                self.approach_time > 0 and math.isfinite(self.approach_time)):
-            raise ValueError(f"approach_time must be None or positive and finite, got "
-                             f"{self.approach_time!r}")
-        if not (0.0 < self.approach_floor <= 1.0):
-            raise ValueError(f"approach_floor must be in (0, 1], got {self.approach_floor!r}")
-        if self.impasse_tol < self.switch_tol:
-            raise ValueError(
-                f"impasse_tol ({self.impasse_tol}) must be >= switch_tol ({self.switch_tol}): a "
-                f"state outside T must leave some Step-1 guard to cross"
-            )
-
-
-PRACTICALITY_DEFAULTS: dict = {
-    "input_bounds": None,
-    "speed_scaling": "none",
-    "scale_period": 0.05,
-    "switch_tol": 1e-10,
-    "impasse_tol": 1e-8,
-    "eps": 1e-22,
-    "disturbance_tol": 1e-7,
-    "max_cycles": 50,
-    "max_step1_passes": 20,
-    "approach_time": None,
-    "approach_floor": 0.1,
-}
-"""The defaults of :class:`Practicalities` as registry parameters."""
-
-
-def split_practicalities(params: dict) -> tuple[Practicalities, dict]:
-    """Separate the :class:`Practicalities` fields from strategy-specific parameters."""
-    names = {f.name for f in fields(Practicalities)}
-    own = {k: params[k] for k in names if k in params}
-    rest = {k: v for k, v in params.items() if k not in names}
-    if isinstance(own.get("input_bounds"), list):
-        own["input_bounds"] = tuple(own["input_bounds"])
-    return Practicalities(**own), rest
 
 
 # ----------------------------------------------------------------------------------------
@@ -174,11 +75,9 @@ class GuardedStep:
     exit_signs: list[float] = field(default_factory=list)
     latch_signs: list[float] = field(default_factory=list)
     latched: set[int] = field(default_factory=set)
-    _exit_values: list[float] = field(default_factory=list, repr=False)
-    _latch_values: list[float] = field(default_factory=list, repr=False)
     _scaled_input: tuple | None = field(default=None, repr=False)
     _active: tuple | None = field(default=None, repr=False)
-    _x_start_values: tuple | None = field(default=None, repr=False)
+    _tick: Callable | None = field(default=None, repr=False)
 
     def start(self, x: np.ndarray) -> None:
         """Record the entry state and the entry signs of every guard."""
@@ -188,71 +87,7 @@ class GuardedStep:
         self.latched = set()
         self._scaled_input = None
         self._active = None
-
-    def update(self, x: np.ndarray | Sequence[float], tol: float) -> None:
-        """Latch off every input whose guard has reached (or crossed) zero."""
-        if not self.latches:
-            return  # no latch values (the list stays empty)
-        active = []
-        for k, ((index, c), s) in enumerate(zip(self.latches, self.latch_signs)):
-            if k not in self.latched:
-                value = c(x)
-                if s * value <= tol:
-                    self.latched.add(k)
-                else:
-                    active.append(value)
-        self._latch_values = active
-
-    def finished(self, x: np.ndarray | Sequence[float], tol: float) -> bool:
-        """Whether an exit guard has reached zero or every latched input is off (after
-        :meth:`update` at the same ``x``)."""
-        values = [c(x) for c in self.exits]
-        self._exit_values = values
-        for v, s in zip(values, self.exit_signs):
-            if s * v <= tol:
-                return True
-        return bool(self.latches) and len(self.latched) == len(self.latches)
-
-    def check(self, x: Sequence[float], tol: float) -> bool:
-        """:meth:`update`, then :meth:`finished`, at ``x`` (one call per tick)."""
-        latches = self.latches
-        if latches:
-            self.update(x, tol)
-        exits = self.exits
-        if len(exits) == 1:
-            value = exits[0](x)
-            self._exit_values = [value]
-            if self.exit_signs[0] * value <= tol:
-                return True
-        elif exits:
-            return self.finished(x, tol)
-        else:
-            self._exit_values = []
-        return bool(latches) and len(self.latched) == len(latches)
-
-    def active_guard_values(self) -> list[float]:
-        """The values of :meth:`active_guards` at the state of the last :meth:`update` and
-        :meth:`finished` (evaluated there once)."""
-        latch_values = self._latch_values
-        return self._exit_values + latch_values if latch_values else self._exit_values
-
-    def disturbed(self, x: np.ndarray, tol: float) -> bool:
-        if not self.frozen or self.x_start is None:
-            return False
-        # max |drift| > tol, and False when a drift is NaN (as numpy's max propagates it).
-        # x_start as floats, once per reference state (the strategy may move the reference)
-        cached = self._x_start_values
-        if cached is None or cached[0] is not self.x_start:
-            cached = self._x_start_values = (self.x_start, self.x_start.tolist())
-        x_start = cached[1]
-        out = False
-        for i in self.frozen:
-            d = abs(x[i] - x_start[i])
-            if d != d:
-                return False
-            if d > tol:
-                out = True
-        return out
+        self._tick = None
 
     def input(self, x: np.ndarray | None = None) -> np.ndarray:
         """The step's input at state ``x`` (``feedback(x)`` if set, else ``u``), latches off."""
@@ -285,6 +120,21 @@ class GuardedStep:
 
 
 @dataclass(frozen=True)
+class _HeldInput:
+    """What the commands of a step of constant input share until its next latch, prepared
+    once: its scaled input (:meth:`StepStrategy._scaled`) as floats and as a read-only array,
+    the factor applied, the active guards and the Euler step along the input (for the
+    approach factor)."""
+
+    latched: int
+    u: list[float]
+    factor: float
+    array: np.ndarray
+    guards: tuple[Guard, ...]
+    ahead: Callable[[Sequence[float], float], list[float]]
+
+
+@dataclass(frozen=True)
 class CycleRecord:
     """Entry into Step 2 of one cycle: the point ``p`` of the impasse set and ``V(p)``."""
 
@@ -295,6 +145,9 @@ class CycleRecord:
 
 
 Program = Generator[GuardedStep, np.ndarray, None]
+
+_RESTART = object()
+"""What the call of a running step returns when a frozen coordinate drifted (Step 1 again)."""
 
 
 class StepStrategy:
@@ -313,6 +166,10 @@ class StepStrategy:
         self.practical = practical
         self.bounds = InputBounds.of(practical.input_bounds, system.m)
         self._scale_by_V = practical.speed_scaling == "V"
+        # the tolerances read at every call
+        self._switch_tol, self._eps = practical.switch_tol, practical.eps
+        self._disturbance_tol = practical.disturbance_tol
+        self._approach = practical.approach_time is not None
         self._done_input: tuple[np.ndarray, float] | None = None
         self._program_gen: Program | None = None
         self._step: GuardedStep | None = None
@@ -384,9 +241,7 @@ class StepStrategy:
         """:meth:`__call__` at the state ``xs`` given as a list of floats (the program and the
         steps' records get arrays of the same values)."""
         self._t = float(t)
-        p = self.practical
-        tol = p.switch_tol
-        eps = p.eps
+        eps = self._eps
         # The guiding functions depend on x alone, which this call does not change.
         values = self.guiding_values(xs)
         V = values["V"]
@@ -403,18 +258,18 @@ class StepStrategy:
             if step is None:
                 self._step = self._next_step(np.array(xs))
                 continue
-            if step.frozen and step.disturbed(xs, p.disturbance_tol):
-                if step.restart_on_drift:
-                    self.restarts += 1
-                    self._program_gen, self._step = None, None
-                    continue
-                # Counted per disturbance_tol of drift: the reference moves to the drifted state.
-                self.drifts += 1
-                step.x_start = np.array(xs)
-            if step.check(xs, tol):
+            tick = step._tick
+            if tick is None:
+                tick = step._tick = self._running(step)
+            command = tick(t, xs, V, values)
+            if command is _RESTART:
+                self.restarts += 1
+                self._program_gen, self._step = None, None
+                continue
+            if command is None:  # the step has ended
                 self._step = self._next_step(np.array(xs))
                 continue
-            return self._step_command(t, xs, step, V, values)
+            return command
         raise ControllerFailure(f"{type(self).__name__}: no step with a nonzero guard (stalled)")
 
     def _next_step(self, x: np.ndarray) -> GuardedStep:
@@ -434,14 +289,17 @@ class StepStrategy:
         return step
 
     def _approach_factor(self, x: list[float], u: list[float], guards: Sequence[Guard],
-                         values: list[float] | None = None) -> float:
+                         values: list[float] | None = None,
+                         along: Callable[[Sequence[float], float], list[float]] | None = None
+                         ) -> float:
         """``max(approach_floor, tau / approach_time)`` (at most 1), ``tau`` the time until
         the nearest guard reaches zero along ``x' = G(x) u`` (its rate by a forward
-        difference); 1 if no guard is approached. ``values``: the guards at ``x`` if known."""
+        difference); 1 if no guard is approached. ``values``: the guards at ``x`` if known;
+        ``along``: ``(x, h) -> euler_step(x, u, h)`` if prepared."""
         if not guards or not any(u):
             return 1.0
         dt = 1e-4
-        ahead = self.system.euler_step(x, u, dt)
+        ahead = self.system.euler_step(x, u, dt) if along is None else along(x, dt)
         if values is None:
             values = [c(x) for c in guards]
         if len(guards) == 1:
@@ -504,44 +362,104 @@ class StepStrategy:
             cached = step._scaled_input = (key, u, factor, array)
         return cached[1], cached[2], cached[3]
 
-    def _step_command(self, t: float, xs: list[float], step: GuardedStep, V: float,
-                      values: dict[str, float]) -> Command:
-        """The command of the running ``step`` at ``xs``: :meth:`_emit` of its input, with the
-        guard values of its last :meth:`GuardedStep.check` (``values``: ``guiding_values(xs)``
-        of this call, which become the diagnostics)."""
-        # the step's cached input and guards where they hold (what _step_input_array and
-        # active_guard_tuple return then), without the calls
-        n_latched = len(step.latched)
-        cached = step._scaled_input
-        if step.feedback is not None or self._scale_by_V:
-            u, factor = self._scaled(step.input_values(xs), V)
-            array = None
-        elif cached is not None and cached[0] == n_latched:
-            u, factor, array = cached[1], cached[2], cached[3]
-        else:
-            u, factor, array = self._step_input_array(step, xs, V)
-        active = step._active
-        guards = (active[1] if active is not None and active[0] == n_latched
-                  else step.active_guard_tuple())
-        if step.phase == "done":  # (no step is named so; _emit treats that phase apart)
-            return self._emit(t, xs, step.phase, u, factor, guards, step.info, values=values,
-                              guard_values=step.active_guard_values(), u_array=array)
-        # _emit of a phase other than "done", with its numbers in the same order
-        p = self.practical
-        values["cycle"] = float(self.cycle)
-        until = t + p.scale_period if self._scale_by_V else None
-        if p.approach_time is not None:
-            latch_values = step._latch_values  # active_guard_values
-            guard_values = (step._exit_values + latch_values if latch_values
-                            else step._exit_values)
-            s = self._approach_factor(xs, u, guards, guard_values)
-            if s != 1.0:
-                u, factor, array = [v * s for v in u], factor * s, None
-        values["speed_factor"] = factor
-        if step.info:
-            values.update(step.info)
-        return Command(array if array is not None else np.array(u), step.phase, values, guards,
-                       until)
+    def _running(self, step: GuardedStep) -> Callable[[float, list[float], float, dict],
+                                                      Command | object | None]:
+        """The call of the running ``step``, prepared when it starts: ``(t, xs, V, values) ->``
+        its command at the state ``xs`` (``V``, ``values``: ``guiding_values(xs)`` of this
+        call, which become the diagnostics), ``None`` once it has ended, or ``_RESTART``.
+
+        In order: the disturbance test (a frozen coordinate more than ``disturbance_tol``
+        from its value at the step's start: ``_RESTART``, the re-entry at Step 1, or, for a
+        step that does not restart on drift, a drift counted and the reference moved to the
+        state); the latches (an input is off for good once its guard, signed by its value at
+        the start, is ``<= switch_tol``); the exits (the same test; the step ends there, or
+        when every latched input is off); then the command: the step's input scaled by
+        :meth:`_scaled` (a constant input made once per latch, :class:`_HeldInput`), times
+        the approach factor, until its active guards reach zero.
+        """
+        exits, exit_signs = tuple(step.exits), tuple(step.exit_signs)
+        single = exits[0] if len(exits) == 1 else None
+        single_sign = exit_signs[0] if single is not None else 0.0
+        latches, latch_signs, latched = tuple(step.latches), tuple(step.latch_signs), step.latched
+        frozen, restart = tuple(step.frozen), step.restart_on_drift
+        tol, dtol = self._switch_tol, self._disturbance_tol
+        constant = step.feedback is None and not self._scale_by_V
+        period = self.practical.scale_period if self._scale_by_V else None
+        approach, approach_factor = self._approach, self._approach_factor
+        phase, info = step.phase, step.info
+        reference = [step.x_start, step.x_start.tolist()]  # the frozen values, as floats
+        held: list[_HeldInput | None] = [None]
+
+        def tick(t: float, xs: list[float], V: float, values: dict) -> Command | object | None:
+            if frozen:
+                if reference[0] is not step.x_start:
+                    reference[:] = step.x_start, step.x_start.tolist()
+                x_start, drifted = reference[1], False
+                for i in frozen:  # max |drift| > dtol; a NaN drift is no drift (numpy's max)
+                    d = abs(xs[i] - x_start[i])
+                    if d != d:
+                        drifted = False
+                        break
+                    if d > dtol:
+                        drifted = True
+                if drifted:
+                    if restart:
+                        return _RESTART
+                    # Counted per disturbance_tol of drift: the reference moves to the state.
+                    self.drifts += 1
+                    step.x_start = np.array(xs)
+            latch_values = None
+            if latches:
+                latch_values = []  # of the inputs still on, in the order of active_guards
+                for k, ((_, c), s) in enumerate(zip(latches, latch_signs)):
+                    if k not in latched:
+                        value = c(xs)
+                        if s * value <= tol:
+                            latched.add(k)
+                        else:
+                            latch_values.append(value)
+            if single is not None:
+                value = single(xs)
+                if single_sign * value <= tol:
+                    return None
+                guard_values = [value]
+            else:
+                guard_values = [c(xs) for c in exits]
+                for v, s in zip(guard_values, exit_signs):
+                    if s * v <= tol:
+                        return None
+            if latches and len(latched) == len(latches):
+                return None
+            if latch_values:
+                guard_values += latch_values
+            if constant:
+                h = held[0]
+                if h is None or h.latched != len(latched):
+                    u, factor, array = self._step_input_array(step, xs, V)
+                    h = held[0] = _HeldInput(len(latched), u, factor, array,
+                                             step.active_guard_tuple(),
+                                             self.system.held_euler_step(u))
+                u, factor, array, guards, along = h.u, h.factor, h.array, h.guards, h.ahead
+            else:
+                u, factor = self._scaled(step.input_values(xs), V)
+                array, along, guards = None, None, step.active_guard_tuple()
+            if phase == "done":  # (no step is named so; _emit treats that phase apart)
+                return self._emit(t, xs, phase, u, factor, guards, info, values=values,
+                                  guard_values=guard_values, u_array=array)
+            # _emit of a phase other than "done", with its numbers in the same order
+            values["cycle"] = float(self.cycle)
+            until = None if period is None else t + period
+            if approach:
+                s = approach_factor(xs, u, guards, guard_values, along)
+                if s != 1.0:
+                    u, factor, array = [v * s for v in u], factor * s, None
+            values["speed_factor"] = factor
+            if info:
+                values.update(info)
+            return Command(array if array is not None else np.array(u), phase, values, guards,
+                           until)
+
+        return tick
 
     def _done_command(self, values: dict[str, float]) -> Command:
         """:meth:`_emit` of phase ``"done"``: the zero input (scaled by :meth:`_scaled`, made
