@@ -114,9 +114,10 @@ class Command:
                 raise ValueError(f"command of phase {self.phase!r} is a state feedback "
                                  f"k(t, x): call input(t, x) with the state")
             return np.asarray(self.feedback(t, x), dtype=float)
-        if callable(self.u):
-            return np.asarray(self.u(t), dtype=float)
-        return np.asarray(self.u, dtype=float)
+        if callable(u):
+            v = u(t)
+            return v if type(v) is np.ndarray and v.dtype is _FLOAT else np.asarray(v, dtype=float)
+        return np.asarray(u, dtype=float)
 
     def diagnostics_at(self, t: float, x: np.ndarray) -> dict[str, float]:
         """The diagnostics to record at ``(t, x)`` inside this command."""

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import truediv
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -69,6 +68,12 @@ class InputBounds:
 
     limits: tuple[float, ...]
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_factor", _factor_function(self.limits))
+
+    def __reduce__(self):
+        return (type(self), (self.limits,))
+
     @classmethod
     def of(cls, limits: Sequence[float] | float | None, m: int) -> "InputBounds | None":
         """Bounds from a scalar (all inputs), a sequence of length m, or None (no bounds)."""
@@ -79,18 +84,25 @@ class InputBounds:
             raise ValueError(f"input bounds must be positive and finite, got {limits!r}")
         return cls(tuple(float(v) for v in arr))
 
-    def factor(self, u: np.ndarray) -> float:
+    def factor(self, u: np.ndarray | Sequence[float]) -> float:
         """The scaling factor ``s in (0, 1]`` that brings ``u`` within the bounds."""
-        # max |u_i| / limit_i in plain floats; a NaN ratio propagates, as numpy's max does
-        # (the ratios are >= 0, so their sum is NaN exactly when one is).
-        ratios = list(map(truediv, map(abs, u.tolist() if isinstance(u, np.ndarray) else u),
-                          self.limits))
-        total = sum(ratios)
-        if total != total:
-            return math.nan
-        ratio = max(ratios)
-        return 1.0 if ratio <= 1.0 else float(1.0 / ratio)
+        return self._factor(u.tolist() if isinstance(u, np.ndarray) else u)
 
     def scale(self, u: np.ndarray) -> tuple[np.ndarray, float]:
         s = self.factor(u)
         return np.asarray(u, dtype=float) * s, s
+
+
+def _factor_function(limits: tuple[float, ...]) -> Callable[[Sequence[float]], float]:
+    """``u -> 1 / max_i(|u_i| / limit_i)`` if that maximum exceeds 1, else 1, in plain floats
+    as one generated function of the limits: the ratios, then their maximum as Python's
+    ``max`` takes it (the first of equal ones); a NaN ratio gives NaN, as numpy's max does."""
+    n = len(limits)
+    ratios = "".join(f"    r{i} = abs(u[{i}]) / {float(limit)!r}\n" for i, limit in enumerate(limits))
+    nan = " or ".join(f"r{i} != r{i}" for i in range(n))
+    largest = "".join(f"    if r{i} > r:\n        r = r{i}\n" for i in range(1, n))
+    source = (f"def _factor(u):\n{ratios}    if {nan}:\n        return _NAN\n    r = r0\n"
+              f"{largest}    return 1.0 if r <= 1.0 else 1.0 / r\n")
+    namespace = {"_NAN": math.nan}
+    exec(compile(source, f"<input bounds {limits}>", "exec"), namespace)
+    return namespace["_factor"]
