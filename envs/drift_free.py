@@ -24,6 +24,8 @@ from typing import Callable, Iterable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from envs.printing import plain_names, print_entry, returns
+
 __all__ = [
     "Variable",
     "Case",
@@ -407,27 +409,16 @@ class DriftFreeSystem:
         """The source of the generated step, the rows of the inputs ``zero`` left as ``x_i``
         (:meth:`held_euler_step`); ``None`` where a row of ``G`` has other than one nonzero
         entry, a state name is not a plain identifier or ``G``'s code is printed otherwise."""
-        import inspect
-
-        from sympy.printing.pycode import PythonCodePrinter
-
-        names = [s.name for s in self.symbols]
-        if any(len(cols) != 1 for cols in self.G_support) or not all(
-                n.isidentifier() and not n.startswith("_") for n in names):
+        names = plain_names(self.symbols)
+        if names is None or any(len(cols) != 1 for cols in self.G_support):
             return None
-        # the printer and the namespace lambdify uses for G's "math" code; the entries must
-        # print as they do in G's generated source
-        printer = PythonCodePrinter({"fully_qualified_modules": False, "inline": True,
-                                     "allow_unknown_functions": True, "user_functions": {}})
-        matrix = "[" + ", ".join("[" + ", ".join(printer.doprint(e) for e in row) + "]"
+        # G's entries as G's generated source ("math" code) writes them
+        matrix = "[" + ", ".join("[" + ", ".join(print_entry(e) for e in row) + "]"
                                  for row in self.G_sym.tolist()) + "]"
-        try:
-            if f"return {matrix}\n" not in inspect.getsource(self._G_scalar):
-                return None
-        except (OSError, TypeError):
+        if not returns(self._G_scalar, matrix):
             return None
         rows = [name if cols[0] in zero else
-                f"{name} + _h*(({printer.doprint(self.G_sym[i, cols[0]])})*_u[{cols[0]}])"
+                f"{name} + _h*(({print_entry(self.G_sym[i, cols[0]])})*_u[{cols[0]}])"
                 for i, (name, cols) in enumerate(zip(names, self.G_support))]
         return f"def _euler({', '.join(names)}, _u, _h):\n    return [{', '.join(rows)}]\n"
 

@@ -24,6 +24,7 @@ from controllers.lie.algebra import (
     symbol_tuple,
     tidy,
 )
+from envs.printing import plain_names, print_entry, returns
 
 if TYPE_CHECKING:  # only for type hints: the numerics must not need the catalogue at import time
     from envs.drift_free import DriftFreeSystem
@@ -91,9 +92,11 @@ def dot_function(n: int) -> Callable[[Sequence[float], Sequence[float]], float]:
     return namespace["_dot"]
 
 
-def _dot_expression(n: int, a: str, b: str) -> str:
-    """The source of :func:`dot_function`'s expression for the sequences named ``a``, ``b``."""
-    terms = " + ".join(f"{a}[{i}] * {b}[{i}]" for i in range(n))
+def _dot_expression(n: int, a: str, b: str | Sequence[str]) -> str:
+    """The source of :func:`dot_function`'s expression for the sequences named ``a``, ``b``
+    (``b`` also as the source of each of its entries)."""
+    bs = [f"{b}[{i}]" for i in range(n)] if isinstance(b, str) else list(b)
+    terms = " + ".join(f"{a}[{i}] * {bs[i]}" for i in range(n))
     return f"float({terms})" if n == 1 else f"float(0.0 + {terms})"
 
 
@@ -119,13 +122,21 @@ def lambdify_projection(f: FieldLike,
     col = as_field(f, len(syms))
     fn = _scalar_vector_function(col, syms)
     n = len(syms)
-    # x^T f(x) as dot_function's expression over x and the entries of f at x, in one function
-    source = (f"def projection_at(x):\n"
-              f"    if len(x) != {n}:\n"
-              f"        raise ValueError(f'state must have {n} components, got {{len(x)}}')\n"
-              f"    f = _field(*x)\n"
-              f"    return {_dot_expression(n, 'x', 'f')}\n")
-    namespace: dict = {"_field": fn}
+    # x^T f(x) as dot_function's expression over x and the entries of f at x, in one function;
+    # the entries inline as lambdify printed them (evaluated in its namespace) where its code
+    # is that, else through the lambdified field
+    names = plain_names(syms)
+    entries = [print_entry(e) for e in col]
+    check = (f"    if len(_x) != {n}:\n"
+             f"        raise ValueError(f'state must have {n} components, got {{len(_x)}}')\n")
+    if names is not None and returns(fn, "[" + ", ".join(entries) + "]"):
+        source = (f"def projection_at(_x):\n{check}    {', '.join(names)}, = _x\n"
+                  f"    return {_dot_expression(n, '_x', [f'({e})' for e in entries])}\n")
+        namespace = dict(fn.__globals__)
+    else:
+        source = (f"def projection_at(_x):\n{check}    _f = _field(*_x)\n"
+                  f"    return {_dot_expression(n, '_x', '_f')}\n")
+        namespace = {"_field": fn}
     exec(compile(source, "<projection on a field>", "exec"), namespace)
     return namespace["projection_at"]
 
