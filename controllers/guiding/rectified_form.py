@@ -103,23 +103,15 @@ class RectifiedFormStrategy(StepStrategy):
         self.alpha = float(alpha)
         self.form = RectifiedForm.of(system)
         self.n = system.n
-        self._names = tuple(f"V{i + 1}" for i in range(self.n - 2))
-        self._last_name = f"V{self.n - 1}"
-        self._indexed_names = tuple(enumerate(self._names))
         self._last_rate = self.form.last_rate
         self._dot = lie.dot_function(self.n)
+        self._values = _guiding_values_function(self.n, self._dot)
 
     # -- the functions of §2.2 -----------------------------------------------------------
-    def guiding_values(self, x: np.ndarray) -> dict[str, float]:
-        if isinstance(x, np.ndarray):
-            x = x.tolist()  # the state as floats
-        n = self.n
-        out = {}
-        for i, name in self._indexed_names:
-            out[name] = 0.5 * x[i] ** 2
-        out[self._last_name] = 0.5 * (x[n - 2] ** 2 + x[n - 1] ** 2)
-        out["V"] = 0.5 * self._dot(x, x)
-        return out
+    def guiding_values(self, x: np.ndarray | Sequence[float]) -> dict[str, float]:
+        """(2.6)-(2.8): ``V_i = x_i^2/2`` (i <= n-2), ``V_{n-1} = (x_{n-1}^2 + x_n^2)/2``,
+        ``V = |x|^2/2``."""
+        return self._values(x.tolist() if isinstance(x, np.ndarray) else x)
 
     def V(self, x: np.ndarray | Sequence[float]) -> float:
         """``V = |x|^2 / 2`` (2.8) alone (the value of :meth:`guiding_values`' ``V``)."""
@@ -192,6 +184,19 @@ class RectifiedFormStrategy(StepStrategy):
             if abs(x[i]) > tol:
                 x = yield GuardedStep("2d", self._unit(i, -sign(x[i])), exits=[_coordinate(i)],
                                       frozen=others, info=info)
+
+
+def _guiding_values_function(n: int, dot: Callable[[Sequence[float], Sequence[float]], float]
+                             ) -> Callable[[Sequence[float]], dict[str, float]]:
+    """``x -> {"V1": x_1^2/2, ..., "V{n-1}": (x_{n-1}^2 + x_n^2)/2, "V": dot(x, x)/2}`` (the
+    functions (2.6)-(2.8) of a state given as floats) as one generated dict display."""
+    items = [f"'V{i + 1}': 0.5 * x[{i}] ** 2" for i in range(n - 2)]
+    items.append(f"'V{n - 1}': 0.5 * (x[{n - 2}] ** 2 + x[{n - 1}] ** 2)")
+    items.append("'V': 0.5 * _dot(x, x)")
+    namespace = {"_dot": dot}
+    exec(compile(f"def guiding_values(x):\n    return {{{', '.join(items)}}}\n",
+                 f"<guiding functions (2.6)-(2.8), n = {n}>", "exec"), namespace)
+    return namespace["guiding_values"]
 
 
 def _coordinate(i: int) -> Guard:
