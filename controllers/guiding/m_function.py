@@ -172,10 +172,10 @@ class MFunctionStrategy:
     def _unit(self, direction: int, s: float, guards: list, phase: str,
               x: list[float]) -> Command:
         # a unit input (s = +-1; not a signed zero, which a key would not tell from +0) is
-        # the same bounded vector at every call
+        # the same bounded vector at every call: one read-only array the commands share
         keep = not self.speed_scaling and (s == 1.0 or s == -1.0)
-        bounded = self._units.get((direction, s)) if keep else None
-        if bounded is None:
+        u = self._units.get((direction, s)) if keep else None
+        if u is None:
             d = self.data.directions[direction]
             u = np.zeros(self.system.m)
             u[d.input] = s
@@ -184,9 +184,8 @@ class MFunctionStrategy:
             if self.bounds is not None:
                 u, _ = self.bounds.scale(u)
             if keep:
-                self._units[(direction, s)] = u.copy()
-        else:
-            u = bounded.copy()
+                u.flags.writeable = False
+                self._units[(direction, s)] = u
         return Command(u=u, phase=phase, diagnostics=self._diag(x), guards=tuple(guards))
 
     def _virtual_step(self, t: float, x: list[float], direction: int,
@@ -412,7 +411,7 @@ class MFunctionStrategy:
                 return None
         cmd = self._unit(fk.direction, cy.direction_sign, list(guards.values()), "2b", x)
         if pair.together:
-            u = np.asarray(cmd.u, dtype=float)
+            u = np.array(cmd.u, dtype=float)  # the unit input is shared: a copy of it
             for extra in pair.together:
                 u[self.data.directions[self.data.functions[extra].direction].input] = u[d.input]
             if self.bounds is not None:
