@@ -43,6 +43,37 @@ def test_euler_step_has_the_bits_of_numpys_product(name):
             assert got.tobytes() == expected.tobytes()
 
 
+@pytest.mark.parametrize("name", systems.names())
+def test_held_euler_step_has_the_bits_of_euler_step(name):
+    """The step along a held input (only the rows of its nonzero inputs evaluated) is
+    ``euler_step`` byte for byte: zero and negative-zero inputs and states, NaN states."""
+    system = systems.get(name)
+    rng = np.random.default_rng(2008)
+    for k in range(200):
+        x = rng.normal(size=system.n) * 0.5
+        if k % 4 == 0:
+            x[rng.integers(system.n)] = 0.0
+        if k % 7 == 0:
+            x[rng.integers(system.n)] = -0.0
+        if k % 23 == 0:
+            x[rng.integers(system.n)] = math.nan
+        u = _inputs(rng, system.m, k)
+        if k % 2 == 0:
+            u[rng.integers(system.m)] = 0.0
+        step = system.held_euler_step(u.tolist())
+        for dt in (1e-4, 0.005):
+            expected = np.array(system.euler_step(x.tolist(), u.tolist(), dt))
+            assert np.array(step(x.tolist(), dt)).tobytes() == expected.tobytes()
+
+
+def test_a_held_step_leaves_a_row_only_where_its_entry_is_finite():
+    """Rows of zero inputs are left as they are for the vehicles (entries of sin, cos, tan,
+    sec: finite at every finite state), not where an entry can be infinite."""
+    for name in ("unicycle", "fwd_car", "trailer_robot", "fire_truck"):
+        assert systems.get(name)._entries_finite()
+    assert not systems.get("hopping_robot")._entries_finite()
+
+
 def test_the_vehicles_have_a_generated_euler_step():
     """The sampled loop's vehicles take the one-call step (one nonzero entry per row of G)."""
     for name in ("unicycle", "fwd_car", "trailer_robot", "fire_truck"):
@@ -62,6 +93,18 @@ def test_input_bounds_factor_matches_numpy_and_keeps_nan():
         assert bounds.factor(u.tolist()) == expected
     assert math.isnan(bounds.factor([0.1, math.nan, 9.0]))
     assert bounds.factor([0.1, 0.1, 0.1]) == 1.0
+    assert bounds.factor([0.1, math.inf, 0.0]) == 0.0  # 1 / inf, as numpy's
+    one = InputBounds.of(0.5, 1)
+    assert one.factor([-2.0]) == 0.25 and one.factor([0.25]) == 1.0
+
+
+def test_input_bounds_survive_a_pickle():
+    """The bounds' generated factor is rebuilt from the limits (a process pool pickles them)."""
+    import pickle
+
+    bounds = InputBounds.of((0.2, 0.3), 2)
+    again = pickle.loads(pickle.dumps(bounds))
+    assert again == bounds and again.factor([0.4, 0.3]) == bounds.factor([0.4, 0.3]) == 0.5
 
 
 def test_one_harmonic_plan_matches_the_general_expression():

@@ -158,3 +158,28 @@ def test_the_float_filter_has_the_bits_of_the_array_arithmetic(name):
         filt.commanded(cmd)
     for a, b in zip(got, _array_filter(system, 0.2, ticks)):
         assert a.tobytes() == b.tobytes()
+
+
+def test_a_shared_read_only_input_predicts_as_a_fresh_one():
+    """A step's commands share one read-only input (its prediction is prepared once for it):
+    the estimates are those of a fresh array per command, bit for bit; a writable input that
+    is changed in place between calls is read anew."""
+    uni = systems.get("unicycle")
+    rng = np.random.default_rng(2009)
+    shared = np.array([0.2, 0.3])
+    shared.flags.writeable = False
+    filters = [ModelFilter(uni, 0.2) for _ in range(3)]
+    x0 = np.array([0.3, -0.5, 0.2])
+    for f in filters:
+        f.reset(x0, 0.0)
+    mutable = np.array([0.2, 0.3])
+    for k in range(1, 60):
+        y = x0 + 0.01 * rng.standard_normal(3)
+        estimates = [f.estimate(k * H, y) for f in filters]
+        assert np.array(estimates[0]).tobytes() == np.array(estimates[1]).tobytes()
+        assert np.array(estimates[2]).tobytes() == np.array(estimates[1]).tobytes()
+        value = [0.2, 0.3] if k < 30 else [-0.1, 0.25]
+        filters[0].commanded(Command(u=shared if k < 30 else np.array(value)))
+        filters[1].commanded(Command(u=np.array(value)))
+        mutable[:] = value
+        filters[2].commanded(Command(u=mutable))
