@@ -115,8 +115,7 @@ class Command:
                                  f"k(t, x): call input(t, x) with the state")
             return np.asarray(self.feedback(t, x), dtype=float)
         if callable(u):
-            v = u(t)
-            return v if type(v) is np.ndarray and v.dtype is _FLOAT else np.asarray(v, dtype=float)
+            return np.asarray(u(t), dtype=float)
         return np.asarray(u, dtype=float)
 
     def diagnostics_at(self, t: float, x: np.ndarray) -> dict[str, float]:
