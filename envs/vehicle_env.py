@@ -82,11 +82,15 @@ class _Samples:
     """The samples of a physics rollout, one per control tick.
 
     Each tick keeps references to what ``measure`` and ``_actuate`` made fresh for it (the
-    state and input lists, the gathered sensor values) and copies of the body poses, as one
-    tuple (a single append, so an interrupt never leaves a partial sample); slip and contact
-    forces are computed from the stacked sensor values in :meth:`trajectory`, with the same
-    arithmetic (a matrix-vector product per sample) as ``VehiclePhysics.slip``. The result is
-    the :class:`~envs.trajectory.Trajectory` that ``TrajectoryBuilder`` would build from the
+    state and input lists, the gathered sensor values) as one tuple (a single append, so an
+    interrupt never leaves a partial sample), and writes the body poses into row ``k`` of
+    two preallocated arrays (grown by doubling up to the budget), where ``k`` is the
+    sample's index among those kept: a copy into place, with nothing to stack at the end.
+    A sample held back by the stride (past the budget) has its poses in the row after the
+    kept ones until it is kept or replaced. Slip and contact forces are computed from the
+    stacked sensor values in :meth:`trajectory`, with the same arithmetic (a matrix-vector
+    product per sample) as ``VehiclePhysics.slip``. The result is the
+    :class:`~envs.trajectory.Trajectory` that ``TrajectoryBuilder`` would build from the
     same samples.
     """
 
@@ -96,40 +100,55 @@ class _Samples:
         self.stride = 1
         self._offered = 0
         self._pending: tuple | None = None
+        # rows of xpos / xquat per sample (all bodies: a plain copy of a dozen rows is
+        # cheaper than a gather of the pose bodies, which are picked once, in ``trajectory``)
+        self.pos = np.empty((0, 0, 3))
+        self.quat = np.empty((0, 0, 4))
+
+    def _put_poses(self, k: int, d: Any) -> None:
+        """The body poses of ``d`` into row ``k`` of the pose arrays (grown if full)."""
+        if k >= len(self.pos):
+            cap = max(64, min(2 * len(self.pos), self.max_samples + 2), k + 1)
+            pos, quat = np.empty((cap, *d.xpos.shape)), np.empty((cap, *d.xquat.shape))
+            if k:
+                pos[:k], quat[:k] = self.pos[:k], self.quat[:k]
+            self.pos, self.quat = pos, quat
+        self.pos[k] = d.xpos
+        self.quat[k] = d.xquat
 
     def add(self, t: float, phys: VehiclePhysics, u: list[float], phase: str,
             diag: dict, extra: tuple | None = None) -> None:
         """One tick's sample; ``extra`` holds the tick's values of the optional channels
         (:data:`EXTRA_CHANNELS`: the estimate, its pose covariance, the push), kept or
         thinned with the sample."""
-        # Whole xpos/xquat copies: a plain copy of a dozen rows is cheaper than a gather of
-        # the pose bodies; the pose bodies are picked once, in ``trajectory``.
-        d = phys._d
-        row = (t, phys._state_list, u, phase, diag, phys._g, d.xpos.copy(), d.xquat.copy(),
-               phys.action_clipped, extra)
+        row = (t, phys._state_list, u, phase, diag, phys._g, phys.action_clipped, extra)
+        rows = self.rows
         if self.stride > 1:  # past the budget (envs.trajectory.SAMPLE_BUDGET): thinned
             self._offered += 1
-            changed = phase != self.rows[-1][3]
+            changed = phase != rows[-1][3]
             if not changed and self._offered % self.stride:
                 self._pending = row
+                self._put_poses(len(rows), phys._d)
                 return
             if changed and self._pending is not None:
-                self.rows.append(self._pending)
+                rows.append(self._pending)  # its poses are in that row already
             self._pending = None
-        self.rows.append(row)
-        if len(self.rows) > self.max_samples:
-            rows = self.rows
+        self._put_poses(len(rows), phys._d)
+        rows.append(row)
+        if len(rows) > self.max_samples:
             keep = thinned([r[3] for r in rows], len(rows))
             if len(keep) > 3 * len(rows) // 4:
                 keep = [i for i in range(len(rows)) if i % 2 == 0 or i == len(rows) - 1]
             self.rows = [rows[i] for i in keep]
+            n = len(keep)
+            self.pos[:n], self.quat[:n] = self.pos[keep], self.quat[keep]
             self.stride *= 2
             self._offered = 0
 
     def flush(self) -> None:
         """Keep the sample held back by the stride (the last one offered)."""
         if self._pending is not None:
-            self.rows.append(self._pending)
+            self.rows.append(self._pending)  # its poses are in that row already
             self._pending = None
 
     def trajectory(self, system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
@@ -137,7 +156,9 @@ class _Samples:
         self.flush()
         if self.stride > 1:
             meta = {**meta, "sample_stride": self.stride}
-        return _stacked(self.rows, system, backend, phys, status, reason, n_commands, meta)
+        n = len(self.rows)
+        return _stacked(self.rows, self.pos[:n], self.quat[:n], system, backend, phys, status,
+                        reason, n_commands, meta)
 
     def source(self, system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
                meta: dict) -> Callable[[float], tuple[int, Trajectory]]:
@@ -146,14 +167,21 @@ class _Samples:
 
         def samples_after(t: float) -> tuple[int, Trajectory]:
             rows = self.rows
-            lo = bisect.bisect_right(rows, t, key=_row_time)
-            return lo, _stacked(rows[lo:], system, backend, phys, RUNNING, "the run goes on",
-                                0, meta)
+            lo, n = bisect.bisect_right(rows, t, key=_row_time), len(rows)
+            return lo, _stacked(rows[lo:], self.pos[lo:n], self.quat[lo:n], system, backend,
+                                phys, RUNNING, "the run goes on", 0, meta)
         return samples_after
 
 
 def _row_time(row: tuple) -> float:
     return row[0]
+
+
+def _floats(rows: list, width: int) -> np.ndarray:
+    """(len(rows), width) floats of equal-length rows of numbers (what ``np.array`` of the
+    rows gives, without building an array per row)."""
+    return np.fromiter(chain.from_iterable(rows), float, len(rows) * width).reshape(
+        len(rows), width)
 
 
 def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
@@ -165,26 +193,35 @@ def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
         return {}
     try:
         values = itemgetter(*keys)
-        table = np.array([values(d) for d in diag], dtype=float).reshape(len(diag), len(keys))
+        if len(keys) == 1:
+            table = np.fromiter(map(values, diag), float, len(diag)).reshape(len(diag), 1)
+        else:
+            table = _floats(list(map(values, diag)), len(keys))
     except (KeyError, ValueError, TypeError):  # a name missing at some samples
         return {key: np.array([float(d.get(key, math.nan)) for d in diag]) for key in keys}
     columns = np.ascontiguousarray(table.T)
     return {key: columns[j] for j, key in enumerate(keys)}
 
 
-def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
-             status: str, reason: str, n_commands: int, meta: dict) -> Trajectory:
-    """The :class:`~envs.trajectory.Trajectory` of the sample rows of :class:`_Samples`."""
-    N, nw, nbody = len(rows), phys._nw, phys._m.nbody
-    t, x, u, phase, diag, sensors, pos, quat, clipped, extra = (
-        list(c) for c in zip(*rows)) if N else ([] for _ in range(10))
-    g = np.array(sensors, dtype=float).reshape(N, 4 * nw)
+def _stacked(rows: list[tuple], pos: np.ndarray, quat: np.ndarray, system: DriftFreeSystem,
+             backend: str, phys: VehiclePhysics, status: str, reason: str, n_commands: int,
+             meta: dict) -> Trajectory:
+    """The :class:`~envs.trajectory.Trajectory` of the sample rows of :class:`_Samples` and
+    their body poses (``pos``, ``quat``: one row of every body's per sample)."""
+    N, nw = len(rows), phys._nw
+    t, x, u, phase, diag, sensors, clipped, extra = (
+        list(c) for c in zip(*rows)) if N else ([] for _ in range(8))
+    if N:
+        g = np.concatenate(sensors).reshape(N, 4 * nw)
+    else:
+        g, nbody = np.zeros((0, 4 * nw)), phys._m.nbody
+        pos, quat = np.zeros((0, nbody, 3)), np.zeros((0, nbody, 4))
     slip = np.matmul(phys._slip_matrix, g[:, :, None])[..., 0].reshape(N, nw, 2)
     channels = {
         "slip": slip,
         "contact_force": g[:, 3 * nw:].copy(),
-        "body_pos": np.array(pos, dtype=float).reshape(N, nbody, 3)[:, phys._pose_ids],
-        "body_quat": np.array(quat, dtype=float).reshape(N, nbody, 4)[:, phys._pose_ids],
+        "body_pos": pos[:, phys._pose_ids],
+        "body_quat": quat[:, phys._pose_ids],
         "action_clipped": np.array(clipped, dtype=float),
     }
     if N and extra[0] is not None:
@@ -194,8 +231,7 @@ def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: Veh
                     N, *shape)
     return Trajectory(
         system=system.name, backend=backend, t=np.array(t, dtype=float),
-        x=np.array(x, dtype=float).reshape(N, system.n),
-        u=np.array(u, dtype=float).reshape(N, system.m),
+        x=_floats(x, system.n), u=_floats(u, system.m),
         phase=phase, diagnostics=_diagnostic_columns(diag), channels=channels,
         status=status, reason=reason, n_commands=n_commands, switch_times=[], meta=meta)
 
