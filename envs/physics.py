@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from operator import itemgetter
 from typing import Any
 
 import mujoco  # its GL backend is chosen in envs/__init__.py
@@ -151,6 +152,12 @@ class VehiclePhysics(dm_mujoco.Physics):
         self._g = np.zeros(4 * nw)
         self._force_slice = slice(3 * nw, 4 * nw)
         self._ctrl_perm = np.concatenate([self._servo_ids, self._rate_ids])
+        # When the servo and rate actuators are all the actuators (every vehicle), the
+        # commands go in with one slice assignment, in actuator order: entry ``i`` of ``ctrl``
+        # is entry ``_ctrl_order[i]`` of (servo rates, feedforward rates).
+        perm = self._ctrl_perm.tolist()
+        self._ctrl_order = (itemgetter(*[perm.index(i) for i in range(m.nu)])
+                            if sorted(perm) == list(range(m.nu)) and m.nu > 1 else None)
         self._steer_act_list = [int(i) for i in self._steer_act]
         self._drive_pairs = [(int(qa), int(aa), float(lim)) for qa, aa, lim in
                              zip(self._drive_qadr, self._drive_act, self._max_lead)]
@@ -323,7 +330,11 @@ class VehiclePhysics(dm_mujoco.Physics):
                 rate = (angle + steer_rates[n] * dt - act[k]) / dt
                 steer_rates[n] = slew if rate > slew else -slew if rate < -slew else rate
         rates = steer_rates + drive_rates
-        self._ctrl[self._ctrl_perm] = rates + rates  # servo rates, then the same as feedforward
+        rates += rates  # servo rates, then the same as feedforward
+        if self._ctrl_order is not None:
+            self._ctrl[:] = self._ctrl_order(rates)
+        else:
+            self._ctrl[self._ctrl_perm] = rates
         if self._drive_pairs:
             qpos = self._qpos.tolist()
             targets = act.tolist()

@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from envs.vehicles.base import Vehicle, ackermann_angle, ackermann_virtual
+from envs.vehicles.base import Vehicle, ackermann_angle
 
 CAB_WHEELBASE = 1.0   # l0
 TRAILER_LENGTH = 1.0  # l1, hitch to trailer axle
@@ -101,17 +101,18 @@ class FireTruck(Vehicle):
 
     def read_state(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> list[float]:
         fl, fr, hitch, tl, tr = self._read_qadr
-        phi0 = 0.5 * (ackermann_virtual(qpos[fl], HALF_TRACK, CAB_WHEELBASE)
-                      + ackermann_virtual(qpos[fr], -HALF_TRACK, CAB_WHEELBASE))
+        # the mean of ackermann_virtual of the two front wheels, written out
+        t_left, t_right = math.tan(qpos[fl]), math.tan(qpos[fr])
+        phi0 = 0.5 * (math.atan2(t_left, 1.0 + HALF_TRACK * t_left / CAB_WHEELBASE)
+                      + math.atan2(t_right, 1.0 + -HALF_TRACK * t_right / CAB_WHEELBASE))
         delta = -qpos[hitch]
         # trailer_virtual_angle of both tiller wheels, sharing sin and cos of delta.
         sd, cd = math.sin(delta), math.cos(delta)
-        virtual = []
-        for angle, lateral in ((qpos[tl], HALF_TRACK), (qpos[tr], -HALF_TRACK)):
-            t = math.tan(angle)
-            w = (sd - t * cd) / (TRAILER_LENGTH - lateral * t)
-            virtual.append(math.atan2(sd - w * TRAILER_LENGTH, cd))
-        phi1 = 0.5 * (virtual[0] + virtual[1])
+        t_left, t_right = math.tan(qpos[tl]), math.tan(qpos[tr])
+        w_left = (sd - t_left * cd) / (TRAILER_LENGTH - HALF_TRACK * t_left)
+        w_right = (sd - t_right * cd) / (TRAILER_LENGTH - -HALF_TRACK * t_right)
+        phi1 = 0.5 * (math.atan2(sd - w_left * TRAILER_LENGTH, cd)
+                      + math.atan2(sd - w_right * TRAILER_LENGTH, cd))
         return [phi1, phi0, x, y, yaw, yaw - delta]
 
     def place(self, qpos: np.ndarray, state: np.ndarray) -> tuple[float, float, float]:
