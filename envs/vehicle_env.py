@@ -133,7 +133,12 @@ class _Samples:
             if changed and self._pending is not None:
                 rows.append(self._pending)  # its poses are in that row already
             self._pending = None
-        self._put_poses(len(rows), phys._d)
+        k, d = len(rows), phys._d
+        if k >= len(self.pos):
+            self._put_poses(k, d)
+        else:
+            self.pos[k] = d.xpos
+            self.quat[k] = d.xquat
         rows.append(row)
         if len(rows) > self.max_samples:
             keep = thinned([r[3] for r in rows], len(rows))
@@ -386,6 +391,7 @@ class VehicleEnv:
         edge = self.physics.terrain.ground_half_width - GROUND_MARGIN
         ix, iy = sys.reference_point.position if math.isfinite(edge) else (0, 0)
         isfinite = math.isfinite
+        t_last = t_final - 1e-9  # the tick at which the run ends by time
         k = 0
         n_commands = 0
         inside_since: float | None = None
@@ -397,7 +403,14 @@ class VehicleEnv:
                 t = t0 + k * dt
                 xs = phys._state_list
                 x = phys.state
-                if not all(map(isfinite, xs)):
+                # ||x - x_set|| in floats (for the convergence check below); a finite norm is
+                # a finite state, so the components are checked only when it is not
+                if set_list is None:
+                    r = math.sqrt(sum(map(mul, xs, xs)))
+                else:
+                    e = list(map(sub, xs, set_list))
+                    r = math.sqrt(sum(map(mul, e, e)))
+                if not isfinite(r) and not all(map(isfinite, xs)):
                     status, reason = NAN, f"measured state {x.tolist()} is not finite at t = {t:.3f}"
                     break
                 if in_domain is not None and not in_domain(xs):
@@ -410,13 +423,8 @@ class VehicleEnv:
                         f"{xs[iy]:.2f}) m, t = {t:.3f} (the ground ends at +-"
                         f"{edge + GROUND_MARGIN:g} m)")
                     break
-                # ||x - x_set|| in floats; numpy's dot (which the decision is defined by) may
-                # round its sum differently, so it decides when the two are near the tolerance
-                if set_list is None:
-                    r = math.sqrt(sum(map(mul, xs, xs)))
-                else:
-                    e = list(map(sub, xs, set_list))
-                    r = math.sqrt(sum(map(mul, e, e)))
+                # numpy's dot (which the convergence decision is defined by) may round the sum
+                # of squares differently, so it decides when the norm is near the tolerance
                 if abs(r - tol) <= near:
                     e = x if set_point is None else x - set_point
                     r = math.sqrt(e.dot(e))
@@ -428,7 +436,7 @@ class VehicleEnv:
                         break
                 else:
                     inside_since = None
-                if t >= t_final - 1e-9:
+                if t >= t_last:
                     break
                 if est is not None:
                     x_seen = np.array(est.state(vehicle, qpos))
@@ -443,7 +451,8 @@ class VehicleEnv:
                 phase, diag = cmd.phase, dict(cmd.diagnostics)
                 u = cmd.input(t, x_seen)
                 ul = u.tolist() if u.shape == (m,) else None
-                if ul is None or not all(map(isfinite, ul)):
+                # a finite sum is finite components (a sum can overflow: then one by one)
+                if ul is None or (not isfinite(sum(ul)) and not all(map(isfinite, ul))):
                     status, reason = NAN, (f"controller input {np.ravel(u).tolist()} at t = {t:.3f} "
                                            f"is not a finite vector of length {m}")
                     break
