@@ -256,3 +256,36 @@ def test_each_vehicle_steers_the_states_its_model_calls_steering():
             sys.indices("steering") + sys.indices("trailer_steering")), name
         assert (cls.wheelbase is None) == (not cls.steer_joints), name
         assert 0 <= cls.speed_input < sys.m, name
+
+
+@pytest.mark.parametrize("budget", [64, vehicle_env.SAMPLE_BUDGET])
+def test_every_kept_sample_holds_the_body_poses_and_sensors_of_its_tick(budget, monkeypatch):
+    """The samples' pose rows (written in place, grown and thinned with the samples) and
+    their sensor values are those of the tick they belong to, bit for bit: 6 s of fwd_car
+    driving (600 ticks, a phase change every second), kept whole and thinned to 64."""
+    monkeypatch.setattr(vehicle_env._Samples.__init__, "__defaults__", (budget,))
+    env = vehicle_env.make("fwd_car")
+    phys = env.physics
+    seen = {}
+
+    def watch(t, x, u, phase):  # called after the tick's sample, before its physics steps
+        seen[t] = (phys._d.xpos[phys._pose_ids], phys._d.xquat[phys._pose_ids],
+                   phys.slip.copy(), phys.contact_force)
+
+    def make(k, t, x):
+        return Command(u=np.array([0.3 if int(t) % 2 else -0.3, 0.4]), phase=str(int(t)))
+
+    from standins import Scripted
+
+    traj = env.rollout(Scripted(make), np.zeros(4), 6.0, tol=-1.0, monitor=watch)
+    assert traj.status == TIMEOUT
+    assert (len(traj) <= 64) == (budget == 64) and len(traj) >= 32
+    pos, quat = traj.channels["body_pos"], traj.channels["body_quat"]
+    for i, t in enumerate(traj.t[:-1]):  # the last sample is the end state, after the loop
+        p, q, slip, force = seen[float(t)]
+        assert pos[i].tobytes() == p.tobytes() and quat[i].tobytes() == q.tobytes(), t
+        assert traj.channels["slip"][i].tobytes() == slip.tobytes(), t
+        assert traj.channels["contact_force"][i].tobytes() == force.tobytes(), t
+    d = phys._d
+    assert pos[-1].tobytes() == d.xpos[phys._pose_ids].tobytes()
+    assert quat[-1].tobytes() == d.xquat[phys._pose_ids].tobytes()
