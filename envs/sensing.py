@@ -62,7 +62,8 @@ import numpy as np
 
 from envs.angles import wrap_angle
 
-__all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "estimation_errors"]
+__all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "pose_covariances",
+           "estimation_errors"]
 
 SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
@@ -144,7 +145,7 @@ class SensorModel:
 
 
 _NOISE_BLOCK = 256
-"""Gyro noise draws per call of the generator."""
+"""Noise draws per call of a generator: the gyro's one per tick, the fixes' three per fix."""
 
 
 def _quantise(angle: float, counts: int) -> float:
@@ -202,6 +203,13 @@ class Estimator:
         self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
         self._consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
             * max(self.wheel_radius)
+        self._check_wheels = bool(self.track and self._consistency)
+        self._half_track = 0.5 * self.track
+        self._scale = c.odometry_scale
+        self._wheel_step = 2.0 * math.pi / c.wheel_counts  # as _quantise's step
+        self._joint_step = 2.0 * math.pi / c.joint_counts
+        self._fused = self.mode == "fused"
+        self._streams: tuple | None = None  # the noise streams of the seed (reset)
 
     # -- run ---------------------------------------------------------------------------------
     def reset(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
@@ -209,12 +217,18 @@ class Estimator:
         (``fused``), with the encoders' first readings."""
         c = self.sensors
         # one stream per noise source, so that changing one sensor leaves the others' draws
-        bias, gyro, fixes = np.random.SeedSequence(self.seed).spawn(3)
+        key = (self.seed, c.gyro_bias)
+        if self._streams is None or self._streams[0] != key:  # the same for every run
+            bias, gyro, fixes = np.random.SeedSequence(self.seed).spawn(3)
+            drawn = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
+            self._streams = (key, gyro, fixes, drawn)
+        _, gyro, fixes, self._bias = self._streams
         self._gyro_rng = np.random.default_rng(gyro)
         # drawn in blocks: the same stream as one draw per tick, without a call per tick
         self._gyro_noise: list[float] = []
         self._rng = np.random.default_rng(fixes)
-        self._bias = float(np.random.default_rng(bias).normal(0.0, c.gyro_bias))
+        self._fix_noise: list[float] = []
+        self._bias_tick = self._bias * self.dt
         self._wheels = self._read_wheels(qpos)
         self._yaw_true = yaw
         s = np.array([x, y, yaw, 0.0])
@@ -230,38 +244,69 @@ class Estimator:
                                              maxlen=self._lag + 1)
         self._estimates: deque[tuple] = deque([(self._s, self._P)], maxlen=self._lag + 1)
         self._k = 0
+        self._next_fix = self._lag + self._every  # the tick the first fix arrives at
         self.fixes_used = self.fixes_rejected = self.relocks = 0
         self._failed_in_row = 0
         self.nis = []
 
     def update(self, qpos: Sequence[float], x: float, y: float, yaw: float) -> None:
         """One control tick: read the encoders and the gyro, predict; deliver a fix if one
-        arrives now. ``x, y, yaw`` are the true pose (the gyro and the fixes measure it)."""
-        wheels = self._read_wheels(qpos)
+        arrives now. ``x, y, yaw`` are the true pose (the gyro and the fixes measure it).
+
+        The reference point's travel ``d`` over the tick comes from the two wheels' travels
+        ``d0, d1`` and the gyro's ``g``. On a rigid axle the wheels' travels differ by the
+        turn, ``d1 - d0 = track * g`` (``track`` the first wheel's lateral offset from the
+        second), and each wheel with the turn gives the axle's travel: ``d0 + track g / 2``
+        and ``d1 - track g / 2``, whose mean is the usual ``(d0 + d1) / 2``. Where they
+        disagree by more than ``wheel_consistency`` encoder counts, a wheel is not rolling on
+        the ground (lifted by uneven ground, or skidding): a free wheel keeps turning by its
+        own inertia, so the wheel that turned less is taken, and half the disagreement is
+        added to the travel's standard deviation so that the fixes, not the odometry, carry
+        the estimate.
+        """
+        # one tick in one call: the wheel encoders (as _quantise), the gyro, the travel
+        step = self._wheel_step
+        a0, a1 = self.wheel_qadr
+        e0, e1 = step * math.floor(qpos[a0] / step), step * math.floor(qpos[a1] / step)
         (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
-        d0, d1 = r0 * (wheels[0] - w0), r1 * (wheels[1] - w1)
-        self._wheels = wheels
-        if not self._gyro_noise:
-            self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
-        g = (yaw - self._yaw_true) + self._bias * self.dt \
-            + self._arw_tick * self._gyro_noise.pop()
+        d0, d1 = r0 * (e0 - w0), r1 * (e1 - w1)
+        self._wheels = (e0, e1)
+        noise = self._gyro_noise
+        if not noise:
+            noise = self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
+        g = (yaw - self._yaw_true) + self._bias_tick + self._arw_tick * noise.pop()
         self._yaw_true = yaw
-        d, extra = self._travel(d0, d1, g)
+        extra = 0.0
+        if self._check_wheels:
+            c0 = d0 + self._half_track * g
+            c1 = d1 - self._half_track * g
+            gap = abs(c0 - c1)
+            if gap <= self._consistency:
+                d = 0.5 * (d0 + d1)
+            else:
+                d, extra = (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
+        else:
+            d = 0.5 * (d0 + d1)
         self._s, self._P = s, P = self._predict(self._s, self._P, d, g, extra)
-        self._odometry.append((d, g, extra, (x, y, yaw)))
-        self._estimates.append((s, P))
-        self._k += 1
-        if self.mode == "fused":
-            k_fix = self._k - self._lag
-            if k_fix > 0 and k_fix % self._every == 0 and len(self._odometry) == self._lag + 1:
+        if self._fused:  # the history the late fixes need
+            self._odometry.append((d, g, extra, (x, y, yaw)))
+            self._estimates.append((s, P))
+            self._k = k = self._k + 1
+            if k == self._next_fix:
+                self._next_fix = k + self._every
                 self._fix()
+        else:
+            self._k += 1
 
     def state(self, vehicle: Any, qpos: Sequence[float]) -> list[float]:
         """The estimated kinematic state: the estimated pose with the joint angles of the
         quantised joint encoders (through the vehicle's own ``read_state``)."""
-        q = list(qpos)
-        for a in self.joint_qadr:
-            q[a] = _quantise(q[a], self.sensors.joint_counts)
+        q = qpos
+        if self.joint_qadr:
+            q = list(qpos)
+            step = self._joint_step
+            for a in self.joint_qadr:  # as _quantise
+                q[a] = step * math.floor(q[a] / step)
         s = self._s
         return vehicle.read_state(q, s[0], s[1], s[2])
 
@@ -274,6 +319,12 @@ class Estimator:
     def P(self) -> np.ndarray:
         """(4, 4) covariance of the estimate."""
         return np.array(self._P).reshape(4, 4)
+
+    @property
+    def covariance(self) -> tuple[float, ...]:
+        """The (4, 4) covariance of the estimate, row-major (16 floats; its pose block:
+        :func:`pose_covariances`)."""
+        return self._P
 
     @property
     def pose_covariance(self) -> tuple[float, ...]:
@@ -291,26 +342,6 @@ class Estimator:
         n = self.sensors.wheel_counts
         return (_quantise(qpos[self.wheel_qadr[0]], n), _quantise(qpos[self.wheel_qadr[1]], n))
 
-    def _travel(self, d0: float, d1: float, g: float) -> tuple[float, float]:
-        """The reference point's travel over a tick from the two wheels' travels ``d0, d1``
-        and the gyro's ``g``, and the extra standard deviation [m] to allow for it.
-
-        On a rigid axle the wheels' travels differ by the turn, ``d1 - d0 = track * g``
-        (``track`` the first wheel's lateral offset from the second), and each wheel with the
-        turn gives the axle's travel: ``d0 + track g / 2`` and ``d1 - track g / 2``,
-        whose mean is the usual ``(d0 + d1) / 2``. Where they disagree by more than
-        ``wheel_consistency`` encoder counts, a wheel is not rolling on the ground (lifted
-        by uneven ground, or skidding): a free wheel keeps turning by its own inertia, so the
-        wheel that turned less is taken, and the disagreement is added to the travel's
-        uncertainty so that the fixes, not the odometry, carry the estimate.
-        """
-        c0 = d0 + 0.5 * self.track * g
-        c1 = d1 - 0.5 * self.track * g
-        gap = abs(c0 - c1)
-        if not (self.track and self._consistency) or gap <= self._consistency:
-            return 0.5 * (d0 + d1), 0.0
-        return (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
-
     def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float,
                  extra: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """One EKF prediction (module docstring) in plain floats: ``F P F^T + Q`` written out
@@ -319,45 +350,46 @@ class Estimator:
         ``G = [[cos m, -d sin m / 2], [sin m, d cos m / 2], [0, 1], [0, 0]]`` (travel noise:
         encoder scale and slip plus quantisation; gyro random walk) and the bias walk."""
         dt = self.dt
-        turn = g - s[3] * dt
-        m = s[2] + 0.5 * turn
+        x, y, th, b = s
+        p00, p01, p02, p03, _, p11, p12, p13, _, _, p22, p23, _, _, _, p33 = P
+        turn = g - b * dt
+        m = th + 0.5 * turn
         cm, sm = math.cos(m), math.sin(m)
-        s = (s[0] + d * cm, s[1] + d * sm, s[2] + turn, s[3])
-        a0, b0 = -d * sm, 0.5 * d * sm * dt
-        a1, b1 = d * cm, -0.5 * d * cm * dt
-        p00, p01, p02, p03 = P[0], P[1], P[2], P[3]
-        p11, p12, p13 = P[5], P[6], P[7]
-        p22, p23, p33 = P[10], P[11], P[15]
+        dc, ds = d * cm, d * sm
+        s = (x + dc, y + ds, th + turn, b)
+        # G[0][1] = -hs, G[1][1] = h1; the products with a negated factor are the negated
+        # products (IEEE rounding is symmetric), so each entry is computed as written above
+        hd = 0.5 * d
+        hs, h1 = hd * sm, hd * cm
+        a0, b0 = -ds, hs * dt  # F02, F03
+        a1, b1 = dc, -(h1 * dt)  # F12, F13
         # u_j = P f_j (f_j the rows of F)
-        u00, u01 = p00 + a0 * p02 + b0 * p03, p01 + a0 * p12 + b0 * p13
+        # ((P f_0)_1 is not needed: M_01 is f_0 . u_1)
+        u00 = p00 + a0 * p02 + b0 * p03
         u02, u03 = p02 + a0 * p22 + b0 * p23, p03 + a0 * p23 + b0 * p33
         u11 = p11 + a1 * p12 + b1 * p13
         u12, u13 = p12 + a1 * p22 + b1 * p23, p13 + a1 * p23 + b1 * p33
         u20, u21 = p02 - dt * p03, p12 - dt * p13
         u22, u23 = p22 - dt * p23, p23 - dt * p33
         u10 = p01 + a1 * p02 + b1 * p03
-        # M_ij = f_i . u_j
+        # M_ij = f_i . u_j; M_03 = u03, M_13 = u13 and M_23 = u23 (the last row of F is e_3)
         m00 = u00 + a0 * u02 + b0 * u03
         m01 = u10 + a0 * u12 + b0 * u13
         m02 = u20 + a0 * u22 + b0 * u23
-        m03 = p03 + a0 * p23 + b0 * p33
         m11 = u11 + a1 * u12 + b1 * u13
         m12 = u21 + a1 * u22 + b1 * u23
-        m13 = p13 + a1 * p23 + b1 * p33
         m22 = u22 - dt * u23
-        m23 = p23 - dt * p33
-        sd = self.sensors.odometry_scale * abs(d) + self._quant + extra
+        sd = self._scale * abs(d) + self._quant + extra
         sd2, sg2 = sd * sd, self._sg2
-        h0, h1 = -0.5 * d * sm, 0.5 * d * cm  # G[0][1], G[1][1]
-        m00 += sd2 * cm * cm + sg2 * h0 * h0
-        m01 += sd2 * cm * sm + sg2 * h0 * h1
+        sgs = sg2 * hs
+        m00 += sd2 * cm * cm + sgs * hs
+        m01 += sd2 * cm * sm - sgs * h1
         m11 += sd2 * sm * sm + sg2 * h1 * h1
-        m02 += sg2 * h0
+        m02 -= sgs
         m12 += sg2 * h1
         m22 += sg2
-        m33 = p33 + self._walk2
-        return s, (m00, m01, m02, m03, m01, m11, m12, m13, m02, m12, m22, m23,
-                   m03, m13, m23, m33)
+        return s, (m00, m01, m02, u03, m01, m11, m12, u13, m02, m12, m22, u23,
+                   u03, u13, u23, p33 + self._walk2)
 
     def _updated(self, s: tuple[float, ...], P: tuple[float, ...], nu: Sequence[float],
                  Si: list[list[float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -368,34 +400,87 @@ class Estimator:
         R0, R1, R2 = self._r_diag
         nu0, nu1, nu2 = nu
         (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
-        K = [(p0 * a00 + p1 * a10 + p2 * a20, p0 * a01 + p1 * a11 + p2 * a21,
-              p0 * a02 + p1 * a12 + p2 * a22)
-             for p0, p1, p2 in (P[0:3], P[4:7], P[8:11], P[12:15])]
-        s = tuple(si + (k0 * nu0 + k1 * nu1 + k2 * nu2) for si, (k0, k1, k2) in zip(s, K))
+        x0, x1, x2, x3 = s
+        (p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23,
+         p30, p31, p32, p33) = P
+        # K = P H^T S^-1: row i from P's row i, first three columns
+        k00 = p00 * a00 + p01 * a10 + p02 * a20
+        k01 = p00 * a01 + p01 * a11 + p02 * a21
+        k02 = p00 * a02 + p01 * a12 + p02 * a22
+        k10 = p10 * a00 + p11 * a10 + p12 * a20
+        k11 = p10 * a01 + p11 * a11 + p12 * a21
+        k12 = p10 * a02 + p11 * a12 + p12 * a22
+        k20 = p20 * a00 + p21 * a10 + p22 * a20
+        k21 = p20 * a01 + p21 * a11 + p22 * a21
+        k22 = p20 * a02 + p21 * a12 + p22 * a22
+        k30 = p30 * a00 + p31 * a10 + p32 * a20
+        k31 = p30 * a01 + p31 * a11 + p32 * a21
+        k32 = p30 * a02 + p31 * a12 + p32 * a22
+        s = (x0 + (k00 * nu0 + k01 * nu1 + k02 * nu2),
+             x1 + (k10 * nu0 + k11 * nu1 + k12 * nu2),
+             x2 + (k20 * nu0 + k21 * nu1 + k22 * nu2),
+             x3 + (k30 * nu0 + k31 * nu1 + k32 * nu2))
         # I - K H: rows (i0, i1, i2) with a fourth column of 0 (1 in the last row); the
         # products with those exact zeros and ones are left out of the sums below, which
         # leaves every sum's value as it is
-        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22), (k30, k31, k32) = K
-        IKH = ((1.0 - k00, 0.0 - k01, 0.0 - k02), (0.0 - k10, 1.0 - k11, 0.0 - k12),
-               (0.0 - k20, 0.0 - k21, 1.0 - k22), (0.0 - k30, 0.0 - k31, 0.0 - k32))
-        P0, P1, P2, P3 = P[0:4], P[4:8], P[8:12], P[12:16]
-        A = [[r0 * P0[j] + r1 * P1[j] + r2 * P2[j] for j in range(4)] for r0, r1, r2 in IKH]
-        A[3] = [a + P3[j] for j, a in enumerate(A[3])]
-        out = []
-        for (A0, A1, A2, A3), (c0, c1, c2) in zip(A, K):
-            c0, c1, c2 = c0 * R0, c1 * R1, c2 * R2  # a row of K R
-            for (i0, i1, i2), (k0, k1, k2) in zip(IKH[:3], K[:3]):
-                out.append((A0 * i0 + A1 * i1 + A2 * i2) + (c0 * k0 + c1 * k1 + c2 * k2))
-            (i0, i1, i2), (k0, k1, k2) = IKH[3], K[3]  # the last column: I - K H's 1 there
-            out.append((A0 * i0 + A1 * i1 + A2 * i2 + A3) + (c0 * k0 + c1 * k1 + c2 * k2))
-        return s, tuple(out)
+        i00, i01, i02 = 1.0 - k00, 0.0 - k01, 0.0 - k02
+        i10, i11, i12 = 0.0 - k10, 1.0 - k11, 0.0 - k12
+        i20, i21, i22 = 0.0 - k20, 0.0 - k21, 1.0 - k22
+        i30, i31, i32 = 0.0 - k30, 0.0 - k31, 0.0 - k32
+        # A = (I - K H) P
+        A00 = i00 * p00 + i01 * p10 + i02 * p20
+        A01 = i00 * p01 + i01 * p11 + i02 * p21
+        A02 = i00 * p02 + i01 * p12 + i02 * p22
+        A03 = i00 * p03 + i01 * p13 + i02 * p23
+        A10 = i10 * p00 + i11 * p10 + i12 * p20
+        A11 = i10 * p01 + i11 * p11 + i12 * p21
+        A12 = i10 * p02 + i11 * p12 + i12 * p22
+        A13 = i10 * p03 + i11 * p13 + i12 * p23
+        A20 = i20 * p00 + i21 * p10 + i22 * p20
+        A21 = i20 * p01 + i21 * p11 + i22 * p21
+        A22 = i20 * p02 + i21 * p12 + i22 * p22
+        A23 = i20 * p03 + i21 * p13 + i22 * p23
+        A30 = i30 * p00 + i31 * p10 + i32 * p20 + p30
+        A31 = i30 * p01 + i31 * p11 + i32 * p21 + p31
+        A32 = i30 * p02 + i31 * p12 + i32 * p22 + p32
+        A33 = i30 * p03 + i31 * p13 + i32 * p23 + p33
+        # (I - K H) P (I - K H)^T + K R K^T, entry by entry (c: the rows of K R)
+        c0, c1, c2 = k00 * R0, k01 * R1, k02 * R2
+        m00 = (A00 * i00 + A01 * i01 + A02 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m01 = (A00 * i10 + A01 * i11 + A02 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m02 = (A00 * i20 + A01 * i21 + A02 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m03 = (A00 * i30 + A01 * i31 + A02 * i32 + A03) + (c0 * k30 + c1 * k31 + c2 * k32)
+        c0, c1, c2 = k10 * R0, k11 * R1, k12 * R2
+        m10 = (A10 * i00 + A11 * i01 + A12 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m11 = (A10 * i10 + A11 * i11 + A12 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m12 = (A10 * i20 + A11 * i21 + A12 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m13 = (A10 * i30 + A11 * i31 + A12 * i32 + A13) + (c0 * k30 + c1 * k31 + c2 * k32)
+        c0, c1, c2 = k20 * R0, k21 * R1, k22 * R2
+        m20 = (A20 * i00 + A21 * i01 + A22 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m21 = (A20 * i10 + A21 * i11 + A22 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m22 = (A20 * i20 + A21 * i21 + A22 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m23 = (A20 * i30 + A21 * i31 + A22 * i32 + A23) + (c0 * k30 + c1 * k31 + c2 * k32)
+        c0, c1, c2 = k30 * R0, k31 * R1, k32 * R2
+        m30 = (A30 * i00 + A31 * i01 + A32 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
+        m31 = (A30 * i10 + A31 * i11 + A32 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
+        m32 = (A30 * i20 + A31 * i21 + A32 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
+        m33 = (A30 * i30 + A31 * i31 + A32 * i32 + A33) + (c0 * k30 + c1 * k31 + c2 * k32)
+        return s, (m00, m01, m02, m03, m10, m11, m12, m13,
+                   m20, m21, m22, m23, m30, m31, m32, m33)
 
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
         the ticks since again."""
         c = self.sensors
         tx, ty, tyaw = self._odometry[0][3]
-        n0, n1, n2 = self._rng.standard_normal(3).tolist()
+        if c.outlier_probability > 0:  # the stream interleaves the outliers' draws
+            n0, n1, n2 = self._rng.standard_normal(3).tolist()
+        else:  # in blocks, as the gyro noise: the same stream as three draws per fix
+            noise = self._fix_noise
+            if not noise:
+                noise = self._fix_noise = self._rng.standard_normal(
+                    3 * _NOISE_BLOCK).tolist()[::-1]
+            n0, n1, n2 = noise.pop(), noise.pop(), noise.pop()
         q0, q1, q2 = self._r_sqrt
         z0, z1, z2 = tx + n0 * q0, ty + n1 * q1, tyaw + n2 * q2
         if c.outlier_probability > 0 and self._rng.random() < c.outlier_probability:
@@ -490,6 +575,12 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
     joints = [vehicle.qadr[j] for j in (*vehicle.steer_joints, *vehicle._extra_joints())]
     return Estimator(mode, sensors, dt, (qadr[0], qadr[1]), (radius[0], radius[1]),
                      tuple(joints), seed=int(seed), track=lateral[0] - lateral[1])
+
+
+def pose_covariances(covariances: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
+    """(N, 3, 3): the covariances of the estimated ``(x, y, theta)`` in N covariances of the
+    estimate (16 floats each, row-major, as :attr:`Estimator.covariance`)."""
+    return np.asarray(covariances, dtype=float).reshape(-1, 4, 4)[:, :3, :3].copy()
 
 
 def estimation_errors(traj: Any, system: Any) -> dict[str, float] | None:

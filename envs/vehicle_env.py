@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import struct
 from itertools import chain
 from operator import itemgetter, mul, sub
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from envs.drift_free import DriftFreeSystem
 from envs.model import MODEL_OPTIONS, load_model
 from envs.physics import RUNNING, VehicleEnvironment, VehiclePhysics, VehicleTask
 from envs.scenes import Obstacles, Scene
-from envs.sensing import SENSING, Estimator, SensorModel, make_estimator
+from envs.sensing import SENSING, Estimator, SensorModel, make_estimator, pose_covariances
 from envs.terrain import PUSH_OPTIONS, Push, Terrain
 from envs.trajectory import (
     COLLISION,
@@ -74,19 +75,24 @@ class _OpenLoop:
 
 EXTRA_CHANNELS = (("estimate", (-1,)), ("estimate_covariance", (3, 3)), ("push_force", (2,)))
 """The optional per-tick channels of a physics rollout, in the order of a sample's ``extra``:
-what the controller saw (``sensing`` other than ideal), the covariance of its pose, the push
-on the root body (``envs.terrain.Push``)."""
+what the controller saw (``sensing`` other than ideal), the covariance of its pose (a sample
+keeps the estimate's whole covariance, ``Estimator.covariance``, whose pose block is taken
+when the samples are stacked), the push on the root body (``envs.terrain.Push``)."""
 
 
 class _Samples:
     """The samples of a physics rollout, one per control tick.
 
     Each tick keeps references to what ``measure`` and ``_actuate`` made fresh for it (the
-    state and input lists, the gathered sensor values) and copies of the body poses, as one
-    tuple (a single append, so an interrupt never leaves a partial sample); slip and contact
-    forces are computed from the stacked sensor values in :meth:`trajectory`, with the same
-    arithmetic (a matrix-vector product per sample) as ``VehiclePhysics.slip``. The result is
-    the :class:`~envs.trajectory.Trajectory` that ``TrajectoryBuilder`` would build from the
+    state and input lists, the gathered sensor values) as one tuple (a single append, so an
+    interrupt never leaves a partial sample), and writes the body poses into row ``k`` of
+    two preallocated arrays (grown by doubling up to the budget), where ``k`` is the
+    sample's index among those kept: a copy into place, with nothing to stack at the end.
+    A sample held back by the stride (past the budget) has its poses in the row after the
+    kept ones until it is kept or replaced. Slip and contact forces are computed from the
+    stacked sensor values in :meth:`trajectory`, with the same arithmetic (a matrix-vector
+    product per sample) as ``VehiclePhysics.slip``. The result is the
+    :class:`~envs.trajectory.Trajectory` that ``TrajectoryBuilder`` would build from the
     same samples.
     """
 
@@ -96,40 +102,60 @@ class _Samples:
         self.stride = 1
         self._offered = 0
         self._pending: tuple | None = None
+        # rows of xpos / xquat per sample (all bodies: a plain copy of a dozen rows is
+        # cheaper than a gather of the pose bodies, which are picked once, in ``trajectory``)
+        self.pos = np.empty((0, 0, 3))
+        self.quat = np.empty((0, 0, 4))
+
+    def _put_poses(self, k: int, d: Any) -> None:
+        """The body poses of ``d`` into row ``k`` of the pose arrays (grown if full)."""
+        if k >= len(self.pos):
+            cap = max(64, min(2 * len(self.pos), self.max_samples + 2), k + 1)
+            pos, quat = np.empty((cap, *d.xpos.shape)), np.empty((cap, *d.xquat.shape))
+            if k:
+                pos[:k], quat[:k] = self.pos[:k], self.quat[:k]
+            self.pos, self.quat = pos, quat
+        self.pos[k] = d.xpos
+        self.quat[k] = d.xquat
 
     def add(self, t: float, phys: VehiclePhysics, u: list[float], phase: str,
             diag: dict, extra: tuple | None = None) -> None:
         """One tick's sample; ``extra`` holds the tick's values of the optional channels
         (:data:`EXTRA_CHANNELS`: the estimate, its pose covariance, the push), kept or
         thinned with the sample."""
-        # Whole xpos/xquat copies: a plain copy of a dozen rows is cheaper than a gather of
-        # the pose bodies; the pose bodies are picked once, in ``trajectory``.
-        d = phys._d
-        row = (t, phys._state_list, u, phase, diag, phys._g, d.xpos.copy(), d.xquat.copy(),
-               phys.action_clipped, extra)
+        row = (t, phys._state_list, u, phase, diag, phys._g, phys.action_clipped, extra)
+        rows = self.rows
         if self.stride > 1:  # past the budget (envs.trajectory.SAMPLE_BUDGET): thinned
             self._offered += 1
-            changed = phase != self.rows[-1][3]
+            changed = phase != rows[-1][3]
             if not changed and self._offered % self.stride:
                 self._pending = row
+                self._put_poses(len(rows), phys._d)
                 return
             if changed and self._pending is not None:
-                self.rows.append(self._pending)
+                rows.append(self._pending)  # its poses are in that row already
             self._pending = None
-        self.rows.append(row)
-        if len(self.rows) > self.max_samples:
-            rows = self.rows
+        k, d = len(rows), phys._d
+        if k >= len(self.pos):
+            self._put_poses(k, d)
+        else:
+            self.pos[k] = d.xpos
+            self.quat[k] = d.xquat
+        rows.append(row)
+        if len(rows) > self.max_samples:
             keep = thinned([r[3] for r in rows], len(rows))
             if len(keep) > 3 * len(rows) // 4:
                 keep = [i for i in range(len(rows)) if i % 2 == 0 or i == len(rows) - 1]
             self.rows = [rows[i] for i in keep]
+            n = len(keep)
+            self.pos[:n], self.quat[:n] = self.pos[keep], self.quat[keep]
             self.stride *= 2
             self._offered = 0
 
     def flush(self) -> None:
         """Keep the sample held back by the stride (the last one offered)."""
         if self._pending is not None:
-            self.rows.append(self._pending)
+            self.rows.append(self._pending)  # its poses are in that row already
             self._pending = None
 
     def trajectory(self, system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
@@ -137,7 +163,9 @@ class _Samples:
         self.flush()
         if self.stride > 1:
             meta = {**meta, "sample_stride": self.stride}
-        return _stacked(self.rows, system, backend, phys, status, reason, n_commands, meta)
+        n = len(self.rows)
+        return _stacked(self.rows, self.pos[:n], self.quat[:n], system, backend, phys, status,
+                        reason, n_commands, meta)
 
     def source(self, system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
                meta: dict) -> Callable[[float], tuple[int, Trajectory]]:
@@ -146,14 +174,21 @@ class _Samples:
 
         def samples_after(t: float) -> tuple[int, Trajectory]:
             rows = self.rows
-            lo = bisect.bisect_right(rows, t, key=_row_time)
-            return lo, _stacked(rows[lo:], system, backend, phys, RUNNING, "the run goes on",
-                                0, meta)
+            lo, n = bisect.bisect_right(rows, t, key=_row_time), len(rows)
+            return lo, _stacked(rows[lo:], self.pos[lo:n], self.quat[lo:n], system, backend,
+                                phys, RUNNING, "the run goes on", 0, meta)
         return samples_after
 
 
 def _row_time(row: tuple) -> float:
     return row[0]
+
+
+def _floats(rows: list, width: int) -> np.ndarray:
+    """(len(rows), width) floats of equal-length rows of numbers (what ``np.array`` of the
+    rows gives, without building an array per row)."""
+    return np.fromiter(chain.from_iterable(rows), float, len(rows) * width).reshape(
+        len(rows), width)
 
 
 def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
@@ -165,37 +200,56 @@ def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
         return {}
     try:
         values = itemgetter(*keys)
-        table = np.array([values(d) for d in diag], dtype=float).reshape(len(diag), len(keys))
+        if len(keys) == 1:
+            table = np.fromiter(map(values, diag), float, len(diag)).reshape(len(diag), 1)
+        else:
+            table = _floats(list(map(values, diag)), len(keys))
     except (KeyError, ValueError, TypeError):  # a name missing at some samples
         return {key: np.array([float(d.get(key, math.nan)) for d in diag]) for key in keys}
     columns = np.ascontiguousarray(table.T)
     return {key: columns[j] for j, key in enumerate(keys)}
 
 
-def _stacked(rows: list[tuple], system: DriftFreeSystem, backend: str, phys: VehiclePhysics,
-             status: str, reason: str, n_commands: int, meta: dict) -> Trajectory:
-    """The :class:`~envs.trajectory.Trajectory` of the sample rows of :class:`_Samples`."""
-    N, nw, nbody = len(rows), phys._nw, phys._m.nbody
-    t, x, u, phase, diag, sensors, pos, quat, clipped, extra = (
-        list(c) for c in zip(*rows)) if N else ([] for _ in range(10))
-    g = np.array(sensors, dtype=float).reshape(N, 4 * nw)
+def _float_rows(rows: list[Sequence[float]]) -> np.ndarray:
+    """(N, k) float64 array of N rows of k Python floats, packed in one call: ``np.array``
+    of a list of sequences finds their shape and converts them element by element, several
+    times slower for the short rows of a channel."""
+    n, k = len(rows), len(rows[0])
+    out = np.empty((n, k))
+    struct.pack_into(f"{n * k}d", out, 0, *chain.from_iterable(rows))
+    return out
+
+
+def _stacked(rows: list[tuple], pos: np.ndarray, quat: np.ndarray, system: DriftFreeSystem,
+             backend: str, phys: VehiclePhysics, status: str, reason: str, n_commands: int,
+             meta: dict) -> Trajectory:
+    """The :class:`~envs.trajectory.Trajectory` of the sample rows of :class:`_Samples` and
+    their body poses (``pos``, ``quat``: one row of every body's per sample)."""
+    N, nw = len(rows), phys._nw
+    t, x, u, phase, diag, sensors, clipped, extra = (
+        list(c) for c in zip(*rows)) if N else ([] for _ in range(8))
+    if N:
+        g = np.concatenate(sensors).reshape(N, 4 * nw)
+    else:
+        g, nbody = np.zeros((0, 4 * nw)), phys._m.nbody
+        pos, quat = np.zeros((0, nbody, 3)), np.zeros((0, nbody, 4))
     slip = np.matmul(phys._slip_matrix, g[:, :, None])[..., 0].reshape(N, nw, 2)
     channels = {
         "slip": slip,
         "contact_force": g[:, 3 * nw:].copy(),
-        "body_pos": np.array(pos, dtype=float).reshape(N, nbody, 3)[:, phys._pose_ids],
-        "body_quat": np.array(quat, dtype=float).reshape(N, nbody, 4)[:, phys._pose_ids],
+        "body_pos": pos[:, phys._pose_ids],
+        "body_quat": quat[:, phys._pose_ids],
         "action_clipped": np.array(clipped, dtype=float),
     }
     if N and extra[0] is not None:
         for k, (name, shape) in enumerate(EXTRA_CHANNELS):
             if extra[0][k] is not None:
-                channels[name] = np.array([e[k] for e in extra], dtype=float).reshape(
-                    N, *shape)
+                values = _float_rows([e[k] for e in extra])
+                channels[name] = (pose_covariances(values) if name == "estimate_covariance"
+                                  else values.reshape(N, *shape))
     return Trajectory(
         system=system.name, backend=backend, t=np.array(t, dtype=float),
-        x=np.array(x, dtype=float).reshape(N, system.n),
-        u=np.array(u, dtype=float).reshape(N, system.m),
+        x=_floats(x, system.n), u=_floats(u, system.m),
         phase=phase, diagnostics=_diagnostic_columns(diag), channels=channels,
         status=status, reason=reason, n_commands=n_commands, switch_times=[], meta=meta)
 
@@ -326,9 +380,12 @@ class VehicleEnv:
             xfrc = phys._d.xfrc_applied
             root = phys.model.ptr.body(self.vehicle.root_body).id
         if est is not None:
-            qpos = phys._qpos.tolist()  # the encoders' reading of the last measurement
+            qpos = phys._qpos_list  # the encoders' reading of the last measurement
             est.reset(qpos, *self._root_pose())
-            x_seen = np.array(est.state(vehicle, qpos))
+            seen = est.state(vehicle, qpos)
+            x_seen = np.array(seen)
+            est_update, est_state = est.update, est.state
+            rq = phys._root_qadr
         else:
             x_seen = x
         controller.reset(x_seen.copy(), t0)
@@ -350,6 +407,7 @@ class VehicleEnv:
         edge = self.physics.terrain.ground_half_width - GROUND_MARGIN
         ix, iy = sys.reference_point.position if math.isfinite(edge) else (0, 0)
         isfinite = math.isfinite
+        t_last = t_final - 1e-9  # the tick at which the run ends by time
         k = 0
         n_commands = 0
         inside_since: float | None = None
@@ -361,7 +419,14 @@ class VehicleEnv:
                 t = t0 + k * dt
                 xs = phys._state_list
                 x = phys.state
-                if not all(map(isfinite, xs)):
+                # ||x - x_set|| in floats (for the convergence check below); a finite norm is
+                # a finite state, so the components are checked only when it is not
+                if set_list is None:
+                    r = math.sqrt(sum(map(mul, xs, xs)))
+                else:
+                    e = list(map(sub, xs, set_list))
+                    r = math.sqrt(sum(map(mul, e, e)))
+                if not isfinite(r) and not all(map(isfinite, xs)):
                     status, reason = NAN, f"measured state {x.tolist()} is not finite at t = {t:.3f}"
                     break
                 if in_domain is not None and not in_domain(xs):
@@ -374,13 +439,8 @@ class VehicleEnv:
                         f"{xs[iy]:.2f}) m, t = {t:.3f} (the ground ends at +-"
                         f"{edge + GROUND_MARGIN:g} m)")
                     break
-                # ||x - x_set|| in floats; numpy's dot (which the decision is defined by) may
-                # round its sum differently, so it decides when the two are near the tolerance
-                if set_list is None:
-                    r = math.sqrt(sum(map(mul, xs, xs)))
-                else:
-                    e = list(map(sub, xs, set_list))
-                    r = math.sqrt(sum(map(mul, e, e)))
+                # numpy's dot (which the convergence decision is defined by) may round the sum
+                # of squares differently, so it decides when the norm is near the tolerance
                 if abs(r - tol) <= near:
                     e = x if set_point is None else x - set_point
                     r = math.sqrt(e.dot(e))
@@ -392,10 +452,11 @@ class VehicleEnv:
                         break
                 else:
                     inside_since = None
-                if t >= t_final - 1e-9:
+                if t >= t_last:
                     break
                 if est is not None:
-                    x_seen = np.array(est.state(vehicle, qpos))
+                    seen = est_state(vehicle, qpos)  # a fresh list, kept by the sample
+                    x_seen = np.array(seen)
                 else:
                     x_seen = x
                 try:
@@ -407,7 +468,8 @@ class VehicleEnv:
                 phase, diag = cmd.phase, dict(cmd.diagnostics)
                 u = cmd.input(t, x_seen)
                 ul = u.tolist() if u.shape == (m,) else None
-                if ul is None or not all(map(isfinite, ul)):
+                # a finite sum is finite components (a sum can overflow: then one by one)
+                if ul is None or (not isfinite(sum(ul)) and not all(map(isfinite, ul))):
                     status, reason = NAN, (f"controller input {np.ravel(u).tolist()} at t = {t:.3f} "
                                            f"is not a finite vector of length {m}")
                     break
@@ -417,8 +479,8 @@ class VehicleEnv:
                 try:
                     phys._actuate(ul)
                     extra = None if extras is False else (
-                        x_seen.tolist() if est is not None else None,
-                        est.pose_covariance if est is not None else None,
+                        seen if est is not None else None,
+                        est.covariance if est is not None else None,
                         f if push is not None else None)
                     samples.add(t, phys, phys._applied, phase, diag, extra)
                     last_t = t
@@ -431,9 +493,9 @@ class VehicleEnv:
                 phys.measure()
                 if obstacles is not None:
                     obstacles.update(t + dt, phys._d)
-                if est is not None:
-                    qpos = phys._qpos.tolist()
-                    est.update(qpos, *self._root_pose())
+                if est is not None:  # the root pose as _root_pose reads it
+                    qpos = phys._qpos_list
+                    est_update(qpos, qpos[rq], qpos[rq + 1], phys._yaw)
                 k += 1
         except KeyboardInterrupt:
             status, reason = INTERRUPTED, "interrupted by the user (KeyboardInterrupt)"
@@ -444,7 +506,7 @@ class VehicleEnv:
         if last_t < t_end - 1e-12:  # the state reached at t_end (not after a failed step)
             extra = None if extras is False else (
                 est.state(vehicle, phys._qpos.tolist()) if est is not None else None,
-                est.pose_covariance if est is not None else None,
+                est.covariance if est is not None else None,
                 (0.0, 0.0) if push is not None else None)
             samples.add(t_end, phys, [0.0] * m, phase, diag, extra)
         if obstacles is not None:
