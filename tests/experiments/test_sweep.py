@@ -353,6 +353,25 @@ def test_parked_judges_headings_modulo_two_pi():
     assert spec_errors(system, [math.pi, 0.0, 0.0])[0] is False
 
 
+def test_a_physics_sweep_stops_its_runs_inside_the_parking_box():
+    """On MuJoCo a sweep's default rollout tolerance is the largest ball inside the parking
+    box (2 cm, 1 deg: radius 1 deg in radians), so that ``converged`` implies ``parked``; the
+    ideal model keeps its own tolerance, and a given ``tol`` is kept."""
+    import math
+
+    from experiments.sweep import SweepConfig
+
+    physics = SweepConfig(system="fwd_car", controller="guiding-parallel", family="none",
+                          n=1, seed=0, case="parallel")
+    assert physics.scenario().tol == pytest.approx(math.radians(1.0), rel=1e-12)
+    ideal = SweepConfig(system="fwd_car", controller="guiding-parallel", family="none",
+                        n=1, seed=0, case="parallel", env="kinematic")
+    assert ideal.scenario().tol == 1e-6
+    given = SweepConfig(system="fwd_car", controller="guiding-parallel", family="none",
+                        n=1, seed=0, case="parallel", tol=0.02)
+    assert given.scenario().tol == 0.02
+
+
 def test_sweep_params_parse_as_for_run_and_a_list_resumes(tmp_path):
     """``--param`` of a sweep is ``nhpark run``'s (one value per input as ``0.4,1``); the
     list is stored as sweep.json's JSON list, so resuming with the same flags is the same

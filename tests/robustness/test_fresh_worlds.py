@@ -42,7 +42,6 @@ HORIZONS = {
 
 FINDINGS: dict[tuple[str, str], int] = {
     ("unicycle", "guiding"): 19,  # one controller_failure
-    ("fwd_car", "interception"): 19,  # a stop at one angle above 1 deg, mechanisms.md section 4
     ("trailer_robot", "guiding"): 9,  # the drive against the slope, mechanisms.md section 2
     ("fire_truck", "guiding"): 13,  # timeouts of Step 2's cycles, mechanisms.md section 2
 }
@@ -87,6 +86,8 @@ def test_all_families_at_moderate_on_fresh_worlds(pair: tuple[str, str], tmp_pat
             f"{_id(pair)}: parked {parked}/{N_RUNS}, Wilson 95 % lower bound {low:.2f} < "
             f"{TARGET_LOW} ({statuses})")
     for r in rows:  # "parked" is the specification: inside 2 cm / 1 deg in every variable
+        # the sweep's rollout stops inside the parking box, so a converged run is parked
+        assert r["parked"] or r["status"] != "converged", r
         if r["parked"]:
             assert r["position_error"] <= 0.02 * 2 ** 0.5 + 1e-12, r
             assert r["max_angle_error_deg"] <= 1.0, r
