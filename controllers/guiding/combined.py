@@ -177,8 +177,12 @@ _COMMON = {"alpha": 10.0, "tol": 1e-9, "eps": 1e-22, "max_cycles": 200, "bounds"
 #   decided by the noise (docs/robustness/mechanisms.md). The model-predicted filter
 #   (measurement_filter.ModelFilter) cuts that scatter without the lag of a low-pass filter.
 _SAMPLED_TOLERANCES = {"tol": 5e-3, "eps": 5e-5, "filter_tau": 0.2}
-TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (2.0 / 3.0, 1.0)}
-"""Drive <= 0.67 m/s, steering rate <= 1 rad/s: (3.129) re-timed by 1/3, (3.128) by 2/3."""
+TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (0.4, 1.0)}
+"""Drive <= 0.4 m/s, steering rate <= 1 rad/s: (3.129) re-timed by 1/5, (3.128) by 2/5. The
+torque-limited drive gives the sinusoids' peak accelerations on flat ground, but not on a
+grade, where the travel lost at the torque limit walks the car downhill period after period
+(docs/robustness/mechanisms.md, the trailer robot under the fifteen families); the slower
+timing leaves the drive a margin for the grade."""
 FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "jackknife_margin": 1.3,
                       "y_compensation": False}
 """Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). A Step 2c
