@@ -103,7 +103,9 @@ def _recorded_estimate(path: Path) -> str:
     return h.hexdigest()
 
 
-def _still(mode: str, **sensors: Any):
+def still_estimator(mode: str, **sensors: Any):
+    """A fwd_car estimator of ``mode`` without gyro noise or bias (unless ``sensors`` set
+    them), started at the origin, and the ``qpos`` list it reads."""
     import envs
     from envs.sensing import make_estimator
 
@@ -118,10 +120,10 @@ def _still(mode: str, **sensors: Any):
 def _driven(kind: str) -> dict:
     """An estimator driven without physics, every tick's estimate and covariance kept."""
     if kind == "relock":
-        est, q = _still("fused", relock_after=5)
+        est, q = still_estimator("fused", relock_after=5)
         a = b = None
     else:
-        est, q = _still("odometry" if kind == "spin" else "fused", gyro_arw=1e-3,
+        est, q = still_estimator("odometry" if kind == "spin" else "fused", gyro_arw=1e-3,
                         gyro_bias=1e-3, fix_period=0.05, fix_latency=0.12)
         a, b = est.wheel_qadr
     out = []

@@ -196,12 +196,9 @@ def test_estimator_rejects_a_latency_off_the_tick():
 
 def _still_estimator(mode: str, **sensors):
     """A fwd_car estimator without gyro noise or bias, started at the origin."""
-    env = envs.make("fwd_car", "mujoco")
-    est = make_estimator(mode, env.vehicle, env.physics.model.ptr, 0.01,
-                         {"gyro_arw": 0.0, "gyro_bias": 0.0, **sensors}, seed=3)
-    q = [0.0] * env.physics.model.nq
-    est.reset(q, 0.0, 0.0, 0.0)
-    return est, q
+    from experiments.bench.sensing_fingerprint import still_estimator
+
+    return still_estimator(mode, **sensors)
 
 
 def test_a_wheel_spinning_off_the_ground_is_not_travel():

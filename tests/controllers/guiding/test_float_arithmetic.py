@@ -24,6 +24,19 @@ def _inputs(rng, m, k):
     return u
 
 
+def _state(rng: np.random.Generator, n: int, k: int, nan: bool = False) -> np.ndarray:
+    """A random state of the k-th case, with an entry at zero (every 4th), at negative zero
+    (every 7th) and, if ``nan``, a NaN (every 23rd)."""
+    x = rng.normal(size=n) * 0.5
+    if k % 4 == 0:
+        x[rng.integers(n)] = 0.0
+    if k % 7 == 0:
+        x[rng.integers(n)] = -0.0
+    if nan and k % 23 == 0:
+        x[rng.integers(n)] = math.nan
+    return x
+
+
 @pytest.mark.parametrize("name", systems.names())
 def test_euler_step_has_the_bits_of_numpys_product(name):
     """Every system (the vehicles through their generated step, the others row by row or
@@ -31,11 +44,7 @@ def test_euler_step_has_the_bits_of_numpys_product(name):
     system = systems.get(name)
     rng = np.random.default_rng(2000)
     for k in range(300):
-        x = rng.normal(size=system.n) * 0.5
-        if k % 4 == 0:
-            x[rng.integers(system.n)] = 0.0
-        if k % 7 == 0:
-            x[rng.integers(system.n)] = -0.0
+        x = _state(rng, system.n, k)
         u = _inputs(rng, system.m, k)
         for dt in (1e-4, 0.005):
             expected = x + dt * (system.G(x) @ u)
@@ -50,13 +59,7 @@ def test_held_euler_step_has_the_bits_of_euler_step(name):
     system = systems.get(name)
     rng = np.random.default_rng(2008)
     for k in range(200):
-        x = rng.normal(size=system.n) * 0.5
-        if k % 4 == 0:
-            x[rng.integers(system.n)] = 0.0
-        if k % 7 == 0:
-            x[rng.integers(system.n)] = -0.0
-        if k % 23 == 0:
-            x[rng.integers(system.n)] = math.nan
+        x = _state(rng, system.n, k, nan=True)
         u = _inputs(rng, system.m, k)
         if k % 2 == 0:
             u[rng.integers(system.m)] = 0.0
