@@ -46,8 +46,7 @@ distance ``d`` and gyro delta-angle ``g``)::
     Q = diag(.) from sigma_d = odometry_scale |d| + quantisation, sigma_g = gyro_arw sqrt(dt),
         and the bias random walk gyro_bias_walk sqrt(dt);
     fix z = (x, y, theta) + v,  v ~ N(0, R),  H = [I_3 0],
-    innovation nu (heading wrapped to [-pi, pi)), S = H P H^T + R, accepted iff
-    nu^T S^-1 nu <= gate.
+    innovation nu (heading in [-pi, pi)), S = H P H^T + R, accepted iff nu^T S^-1 nu <= gate.
 """
 
 from __future__ import annotations
@@ -67,7 +66,6 @@ __all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "pose_covari
 
 SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
-
 
 
 @dataclass(frozen=True)

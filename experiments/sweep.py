@@ -311,10 +311,10 @@ def _sweep_locked(config: SweepConfig, out: Path, workers: int, backend: str,
 
 
 def _parse_param(items: Sequence[str] | None) -> dict[str, Any]:
-    """``--param K=V`` as for ``nhpark run`` (``experiments.cli.parse_params``), with a list of
+    """``--param K=V`` as for ``nhpark run`` (``experiments.arguments.parse_params``), with a list of
     numbers kept as the JSON list that ``sweep.json`` stores, so that a resumed sweep compares
     equal."""
-    from experiments.cli import parse_params
+    from experiments.arguments import parse_params
 
     return {k: list(v) if isinstance(v, tuple) else v
             for k, v in parse_params(items, "--param").items()}
