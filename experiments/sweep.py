@@ -311,20 +311,13 @@ def _sweep_locked(config: SweepConfig, out: Path, workers: int, backend: str,
 
 
 def _parse_param(items: Sequence[str] | None) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items or ():
-        if "=" not in item:
-            raise SweepError(f"--param {item!r}: give K=V")
-        k, v = item.split("=", 1)
-        for kind in (int, float):
-            try:
-                out[k.strip()] = kind(v)
-                break
-            except ValueError:
-                continue
-        else:
-            out[k.strip()] = {"true": True, "false": False}.get(v.lower(), v)
-    return out
+    """``--param K=V`` as for ``nhpark run`` (``experiments.arguments.parse_params``), with a list of
+    numbers kept as the JSON list that ``sweep.json`` stores, so that a resumed sweep compares
+    equal."""
+    from experiments.arguments import parse_params
+
+    return {k: list(v) if isinstance(v, tuple) else v
+            for k, v in parse_params(items, "--param").items()}
 
 
 def _sigterm(signum: int, frame: Any) -> None:
@@ -412,7 +405,10 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="physics (default) or the ideal model")
     p.add_argument("--t-final", type=float, dest="t_final",
                    help="horizon [s] (default: the vehicle's default_horizon, else 30)")
-    p.add_argument("--tol", type=float, help="convergence tolerance (default: the env's)")
+    p.add_argument("--tol", type=float,
+                   help="convergence tolerance on ||x|| (default: on MuJoCo the largest ball "
+                        "inside the parking box, so that converged means parked; 1e-6 on the "
+                        "ideal model)")
     p.add_argument("--param", action="append", metavar="K=V", help="controller parameter")
     p.add_argument("--run-timeout", type=float, default=120.0, dest="run_timeout",
                    help="wall-clock budget per run [s] (default 120)")
