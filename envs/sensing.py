@@ -38,15 +38,26 @@ The filter handles the latency by keeping the last ``fix_latency`` of prediction
 measured at ``t_f`` updates the estimate stored for ``t_f``, and the ticks after it are
 predicted again from their stored odometry.
 
-EKF (state ``s = (x, y, theta, b)``; one prediction per control tick of length ``dt``, with
-distance ``d`` and gyro delta-angle ``g``)::
+EKF (state ``s = (x, y, theta, b, k, beta)``: the pose, the gyro bias, the slip ratio ``k`` of
+the travel over the encoders' distance and the side-slip ``beta``; one prediction per control
+tick of length ``dt``, with encoder distance ``d`` and gyro delta-angle ``g``)::
 
     theta+ = theta + g - b dt,   m = theta + (g - b dt) / 2,
-    x+ = x + d cos m,  y+ = y + d sin m,  b+ = b,
-    Q = diag(.) from sigma_d = odometry_scale |d| + quantisation, sigma_g = gyro_arw sqrt(dt),
-        and the bias random walk gyro_bias_walk sqrt(dt);
+    travel along the heading a = (1 + k) d,  across it c = beta |d|,
+    x+ = x + a cos m - c sin m,  y+ = y + a sin m + c cos m,  b+ = b, k+ = k, beta+ = beta,
+    Q = G diag(sigma_d^2, sigma_g^2) G^T + diag(0, 0, 0, walks^2 dt) from
+        sigma_d = odometry_scale |d| + quantisation, sigma_g = gyro_arw sqrt(dt), and the
+        random walks of b, k and beta (gyro_bias_walk, slip_ratio_walk, side_slip_walk);
     fix z = (x, y, theta) + v,  v ~ N(0, R),  H = [I_3 0],
     innovation nu (heading in [-pi, pi)), S = H P H^T + R, accepted iff nu^T S^-1 nu <= gate.
+
+The slip states are what a white travel noise cannot stand for: wheels that drive slip by a
+ratio that holds for seconds (the encoders count more than the vehicle travels, more so uphill
+and on low friction), and a vehicle on a cross slope or with scrubbing tyres creeps sideways
+in proportion to its travel. Both are slowly varying biases of the odometry; as white noise
+they would average out over the ticks, and the filter, sure of a pose the vehicle has left,
+would weigh the fixes ever less. As states they are estimated from the fixes while the
+vehicle moves (``k`` from the travel along the heading, ``beta`` across it).
 """
 
 from __future__ import annotations
@@ -61,8 +72,8 @@ import numpy as np
 
 from envs.angles import wrap_angle
 
-__all__ = ["SENSING", "SensorModel", "Estimator", "make_estimator", "pose_covariances",
-           "estimation_errors"]
+__all__ = ["SENSING", "SLIP_STATES_OFF", "SensorModel", "Estimator", "make_estimator",
+           "odometry_wheels_driven", "pose_covariances", "estimation_errors"]
 
 SENSING = ("ideal", "odometry", "fused")
 """The sensing modes of the physics backend."""
@@ -82,7 +93,13 @@ class SensorModel:
         gyro_bias: standard deviation of the gyro's constant bias, drawn per run [rad/s].
         gyro_bias_walk: bias random walk the filter allows for [rad/s/sqrt(s)].
         odometry_scale: relative standard deviation of the encoder distance (wheel radius
-            error and slip) the filter allows for.
+            error and slip) the filter allows for, tick by tick.
+        slip_ratio: standard deviation of the slip ratio ``k`` at the start (the travel is
+            ``(1 + k)`` times the encoders' distance).
+        slip_ratio_walk: random walk of ``k`` [1/sqrt(s)].
+        side_slip: standard deviation of the side-slip ``beta`` at the start (the sideways
+            travel per unit of encoder distance).
+        side_slip_walk: random walk of ``beta`` [1/sqrt(s)].
         fix_period: time between absolute fixes [s].
         fix_latency: age of a fix when it arrives [s] (a multiple of the control tick).
         fix_position_sigma: noise of a fix's position [m].
@@ -109,6 +126,10 @@ class SensorModel:
     gyro_bias: float = 1e-3
     gyro_bias_walk: float = 1e-5
     odometry_scale: float = 0.01
+    slip_ratio: float = 0.02
+    slip_ratio_walk: float = 0.005
+    side_slip: float = 0.01
+    side_slip_walk: float = 0.001
     fix_period: float = 0.2
     fix_latency: float = 0.1
     fix_position_sigma: float = 0.02
@@ -131,6 +152,7 @@ class SensorModel:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"sensor parameter {name} must be >= 1, got {getattr(self, name)!r}")
         for name in ("gyro_arw", "gyro_bias", "gyro_bias_walk", "odometry_scale",
+                     "slip_ratio", "slip_ratio_walk", "side_slip", "side_slip_walk",
                      "fix_latency", "outlier_offset", "wheel_consistency"):
             if getattr(self, name) < 0:
                 raise ValueError(f"sensor parameter {name} must be >= 0, got {getattr(self, name)!r}")
@@ -197,7 +219,8 @@ class Estimator:
         # per-tick constants of the prediction
         self._quant = (2.0 * math.pi / c.wheel_counts) * max(self.wheel_radius) / math.sqrt(6.0)
         self._sg2 = c.gyro_arw ** 2 * self.dt
-        self._walk2 = c.gyro_bias_walk ** 2 * self.dt
+        self._walks = (c.gyro_bias_walk ** 2 * self.dt, c.slip_ratio_walk ** 2 * self.dt,
+                       c.side_slip_walk ** 2 * self.dt)  # b, k, beta per tick
         self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
         self._consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
             * max(self.wheel_radius)
@@ -229,15 +252,17 @@ class Estimator:
         self._bias_tick = self._bias * self.dt
         self._wheels = self._read_wheels(qpos)
         self._yaw_true = yaw
-        s = np.array([x, y, yaw, 0.0])
+        s = np.array([x, y, yaw, 0.0, 0.0, 0.0])
         if self.mode == "fused":  # the start is known from a first fix
-            P = np.diag([*np.diag(self._R), c.gyro_bias ** 2])
+            P = np.diag([*np.diag(self._R), c.gyro_bias ** 2, c.slip_ratio ** 2,
+                         c.side_slip ** 2])
             s[:3] += self._rng.standard_normal(3) * np.sqrt(np.diag(self._R))
-        else:  # dead reckoning from a surveyed start
-            P = np.diag([1e-12, 1e-12, 1e-12, c.gyro_bias ** 2])
+        else:  # dead reckoning from a surveyed start (no fix ever tells the slip)
+            P = np.diag([1e-12, 1e-12, 1e-12, c.gyro_bias ** 2, c.slip_ratio ** 2,
+                         c.side_slip ** 2])
         self._s, self._P = tuple(s.tolist()), tuple(P.ravel().tolist())
         # the last fix_latency of ticks: their odometry (d, g, extra travel uncertainty, true
-        # pose) and the estimate (s, P) after each (P row-major, 4 x 4)
+        # pose) and the estimate (s, P) after each (P row-major, 6 x 6)
         self._odometry: deque[tuple] = deque([(0.0, 0.0, 0.0, (x, y, yaw))],
                                              maxlen=self._lag + 1)
         self._estimates: deque[tuple] = deque([(self._s, self._P)], maxlen=self._lag + 1)
@@ -310,17 +335,17 @@ class Estimator:
 
     @property
     def s(self) -> np.ndarray:
-        """The estimate ``(x, y, theta, b)``."""
+        """The estimate ``(x, y, theta, b, k, beta)``."""
         return np.array(self._s)
 
     @property
     def P(self) -> np.ndarray:
-        """(4, 4) covariance of the estimate."""
-        return np.array(self._P).reshape(4, 4)
+        """(6, 6) covariance of the estimate."""
+        return np.array(self._P).reshape(6, 6)
 
     @property
     def covariance(self) -> tuple[float, ...]:
-        """The (4, 4) covariance of the estimate, row-major (16 floats; its pose block:
+        """The (6, 6) covariance of the estimate, row-major (36 floats; its pose block:
         :func:`pose_covariances`)."""
         return self._P
 
@@ -328,7 +353,7 @@ class Estimator:
     def pose_covariance(self) -> tuple[float, ...]:
         """The covariance of the estimated ``(x, y, theta)``, row-major (9 floats)."""
         P = self._P
-        return P[0:3] + P[4:7] + P[8:11]
+        return P[0:3] + P[6:9] + P[12:15]
 
     @property
     def gyro_bias_true(self) -> float:
@@ -342,129 +367,73 @@ class Estimator:
 
     def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float,
                  extra: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """One EKF prediction (module docstring) in plain floats: ``F P F^T + Q`` written out
-        for the symmetric ``P`` and ``F = I + E``, whose only off-diagonal entries are
-        ``F02, F03, F12, F13, F23``; ``Q = G diag(sd^2, sg^2) G^T`` with
-        ``G = [[cos m, -d sin m / 2], [sin m, d cos m / 2], [0, 1], [0, 0]]`` (travel noise:
-        encoder scale and slip plus quantisation; gyro random walk) and the bias walk."""
+        """One EKF prediction (module docstring) in plain floats: ``F P F^T + Q`` for the
+        row-major ``P`` (36 floats) and ``F = I + E``, whose only nonzero entries of ``E`` are
+        in rows 0 and 1 (columns 2-5: the motion in the heading, the bias, ``k`` and
+        ``beta``) and ``E23 = -dt``; ``Q = G diag(sd^2, sg^2) G^T`` plus the random walks,
+        ``G = [[(1 + k) cos m, -dy / 2], [(1 + k) sin m, dx / 2], [0, 1], 0, 0, 0]`` (the
+        travel noise: encoder scale and slip plus quantisation; the gyro's random walk)."""
         dt = self.dt
-        x, y, th, b = s
-        p00, p01, p02, p03, _, p11, p12, p13, _, _, p22, p23, _, _, _, p33 = P
+        x, y, th, b, k, beta = s
         turn = g - b * dt
         m = th + 0.5 * turn
         cm, sm = math.cos(m), math.sin(m)
-        dc, ds = d * cm, d * sm
-        s = (x + dc, y + ds, th + turn, b)
-        # G[0][1] = -hs, G[1][1] = h1; the products with a negated factor are the negated
-        # products (IEEE rounding is symmetric), so each entry is computed as written above
-        hd = 0.5 * d
-        hs, h1 = hd * sm, hd * cm
-        a0, b0 = -ds, hs * dt  # F02, F03
-        a1, b1 = dc, -(h1 * dt)  # F12, F13
-        # u_j = P f_j (f_j the rows of F)
-        # ((P f_0)_1 is not needed: M_01 is f_0 . u_1)
-        u00 = p00 + a0 * p02 + b0 * p03
-        u02, u03 = p02 + a0 * p22 + b0 * p23, p03 + a0 * p23 + b0 * p33
-        u11 = p11 + a1 * p12 + b1 * p13
-        u12, u13 = p12 + a1 * p22 + b1 * p23, p13 + a1 * p23 + b1 * p33
-        u20, u21 = p02 - dt * p03, p12 - dt * p13
-        u22, u23 = p22 - dt * p23, p23 - dt * p33
-        u10 = p01 + a1 * p02 + b1 * p03
-        # M_ij = f_i . u_j; M_03 = u03, M_13 = u13 and M_23 = u23 (the last row of F is e_3)
-        m00 = u00 + a0 * u02 + b0 * u03
-        m01 = u10 + a0 * u12 + b0 * u13
-        m02 = u20 + a0 * u22 + b0 * u23
-        m11 = u11 + a1 * u12 + b1 * u13
-        m12 = u21 + a1 * u22 + b1 * u23
-        m22 = u22 - dt * u23
-        sd = self._scale * abs(d) + self._quant + extra
+        a, ad = (1.0 + k) * d, abs(d)
+        c = beta * ad
+        dx, dy = a * cm - c * sm, a * sm + c * cm
+        e02, e03, e04, e05 = -dy, 0.5 * dt * dy, d * cm, -ad * sm
+        e12, e13, e14, e15 = dx, -0.5 * dt * dx, d * sm, ad * cm
+        e23 = -dt
+        # P is symmetric: its upper triangle
+        (p00, p01, p02, p03, p04, p05, _, p11, p12, p13, p14, p15, _, _, p22, p23, p24, p25,
+         _, _, _, p33, p34, p35, _, _, _, _, p44, p45, _, _, _, _, _, p55) = P
+        # U = F P, rows 0-2 (the entries M needs)
+        u00 = p00 + e02 * p02 + e03 * p03 + e04 * p04 + e05 * p05
+        u01 = p01 + e02 * p12 + e03 * p13 + e04 * p14 + e05 * p15
+        u02 = p02 + e02 * p22 + e03 * p23 + e04 * p24 + e05 * p25
+        u03 = p03 + e02 * p23 + e03 * p33 + e04 * p34 + e05 * p35
+        u04 = p04 + e02 * p24 + e03 * p34 + e04 * p44 + e05 * p45
+        u05 = p05 + e02 * p25 + e03 * p35 + e04 * p45 + e05 * p55
+        u11 = p11 + e12 * p12 + e13 * p13 + e14 * p14 + e15 * p15
+        u12 = p12 + e12 * p22 + e13 * p23 + e14 * p24 + e15 * p25
+        u13 = p13 + e12 * p23 + e13 * p33 + e14 * p34 + e15 * p35
+        u14 = p14 + e12 * p24 + e13 * p34 + e14 * p44 + e15 * p45
+        u15 = p15 + e12 * p25 + e13 * p35 + e14 * p45 + e15 * p55
+        u22, u23 = p22 + e23 * p23, p23 + e23 * p33
+        u24, u25 = p24 + e23 * p34, p25 + e23 * p35
+        # M = U F^T: the pose block (its other entries are U's and P's)
+        m00 = u00 + e02 * u02 + e03 * u03 + e04 * u04 + e05 * u05
+        m01 = u01 + e12 * u02 + e13 * u03 + e14 * u04 + e15 * u05
+        m11 = u11 + e12 * u12 + e13 * u13 + e14 * u14 + e15 * u15
+        m02, m12, m22 = u02 + e23 * u03, u12 + e23 * u13, u22 + e23 * u23
+        # + Q
+        sd = self._scale * ad + self._quant + extra
         sd2, sg2 = sd * sd, self._sg2
-        sgs = sg2 * hs
-        m00 += sd2 * cm * cm + sgs * hs
-        m01 += sd2 * cm * sm - sgs * h1
-        m11 += sd2 * sm * sm + sg2 * h1 * h1
-        m02 -= sgs
-        m12 += sg2 * h1
+        g00, g10 = (1.0 + k) * cm, (1.0 + k) * sm
+        g01, g11 = -0.5 * dy, 0.5 * dx
+        m00 += sd2 * g00 * g00 + sg2 * g01 * g01
+        m01 += sd2 * g00 * g10 + sg2 * g01 * g11
+        m11 += sd2 * g10 * g10 + sg2 * g11 * g11
+        m02 += sg2 * g01
+        m12 += sg2 * g11
         m22 += sg2
-        return s, (m00, m01, m02, u03, m01, m11, m12, u13, m02, m12, m22, u23,
-                   u03, u13, u23, p33 + self._walk2)
+        wb, wk, wbeta = self._walks
+        p33, p44, p55 = p33 + wb, p44 + wk, p55 + wbeta
+        out = (m00, m01, m02, u03, u04, u05, m01, m11, m12, u13, u14, u15,
+               m02, m12, m22, u23, u24, u25, u03, u13, u23, p33, p34, p35,
+               u04, u14, u24, p34, p44, p45, u05, u15, u25, p35, p45, p55)
+        return (x + dx, y + dy, th + turn, b, k, beta), out
 
     def _updated(self, s: tuple[float, ...], P: tuple[float, ...], nu: Sequence[float],
-                 Si: list[list[float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+                 Si: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The Kalman update of ``(s, P)`` by the innovation ``nu`` (``Si = S^-1``):
-        ``K = P H^T S^-1`` (4 x 3), ``s + K nu`` and the Joseph form
-        ``(I - K H) P (I - K H)^T + K R K^T``, in plain floats in the order of operations of
-        the matrix products."""
-        R0, R1, R2 = self._r_diag
-        nu0, nu1, nu2 = nu
-        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
-        x0, x1, x2, x3 = s
-        (p00, p01, p02, p03, p10, p11, p12, p13, p20, p21, p22, p23,
-         p30, p31, p32, p33) = P
-        # K = P H^T S^-1: row i from P's row i, first three columns
-        k00 = p00 * a00 + p01 * a10 + p02 * a20
-        k01 = p00 * a01 + p01 * a11 + p02 * a21
-        k02 = p00 * a02 + p01 * a12 + p02 * a22
-        k10 = p10 * a00 + p11 * a10 + p12 * a20
-        k11 = p10 * a01 + p11 * a11 + p12 * a21
-        k12 = p10 * a02 + p11 * a12 + p12 * a22
-        k20 = p20 * a00 + p21 * a10 + p22 * a20
-        k21 = p20 * a01 + p21 * a11 + p22 * a21
-        k22 = p20 * a02 + p21 * a12 + p22 * a22
-        k30 = p30 * a00 + p31 * a10 + p32 * a20
-        k31 = p30 * a01 + p31 * a11 + p32 * a21
-        k32 = p30 * a02 + p31 * a12 + p32 * a22
-        s = (x0 + (k00 * nu0 + k01 * nu1 + k02 * nu2),
-             x1 + (k10 * nu0 + k11 * nu1 + k12 * nu2),
-             x2 + (k20 * nu0 + k21 * nu1 + k22 * nu2),
-             x3 + (k30 * nu0 + k31 * nu1 + k32 * nu2))
-        # I - K H: rows (i0, i1, i2) with a fourth column of 0 (1 in the last row); the
-        # products with those exact zeros and ones are left out of the sums below, which
-        # leaves every sum's value as it is
-        i00, i01, i02 = 1.0 - k00, 0.0 - k01, 0.0 - k02
-        i10, i11, i12 = 0.0 - k10, 1.0 - k11, 0.0 - k12
-        i20, i21, i22 = 0.0 - k20, 0.0 - k21, 1.0 - k22
-        i30, i31, i32 = 0.0 - k30, 0.0 - k31, 0.0 - k32
-        # A = (I - K H) P
-        A00 = i00 * p00 + i01 * p10 + i02 * p20
-        A01 = i00 * p01 + i01 * p11 + i02 * p21
-        A02 = i00 * p02 + i01 * p12 + i02 * p22
-        A03 = i00 * p03 + i01 * p13 + i02 * p23
-        A10 = i10 * p00 + i11 * p10 + i12 * p20
-        A11 = i10 * p01 + i11 * p11 + i12 * p21
-        A12 = i10 * p02 + i11 * p12 + i12 * p22
-        A13 = i10 * p03 + i11 * p13 + i12 * p23
-        A20 = i20 * p00 + i21 * p10 + i22 * p20
-        A21 = i20 * p01 + i21 * p11 + i22 * p21
-        A22 = i20 * p02 + i21 * p12 + i22 * p22
-        A23 = i20 * p03 + i21 * p13 + i22 * p23
-        A30 = i30 * p00 + i31 * p10 + i32 * p20 + p30
-        A31 = i30 * p01 + i31 * p11 + i32 * p21 + p31
-        A32 = i30 * p02 + i31 * p12 + i32 * p22 + p32
-        A33 = i30 * p03 + i31 * p13 + i32 * p23 + p33
-        # (I - K H) P (I - K H)^T + K R K^T, entry by entry (c: the rows of K R)
-        c0, c1, c2 = k00 * R0, k01 * R1, k02 * R2
-        m00 = (A00 * i00 + A01 * i01 + A02 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
-        m01 = (A00 * i10 + A01 * i11 + A02 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
-        m02 = (A00 * i20 + A01 * i21 + A02 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
-        m03 = (A00 * i30 + A01 * i31 + A02 * i32 + A03) + (c0 * k30 + c1 * k31 + c2 * k32)
-        c0, c1, c2 = k10 * R0, k11 * R1, k12 * R2
-        m10 = (A10 * i00 + A11 * i01 + A12 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
-        m11 = (A10 * i10 + A11 * i11 + A12 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
-        m12 = (A10 * i20 + A11 * i21 + A12 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
-        m13 = (A10 * i30 + A11 * i31 + A12 * i32 + A13) + (c0 * k30 + c1 * k31 + c2 * k32)
-        c0, c1, c2 = k20 * R0, k21 * R1, k22 * R2
-        m20 = (A20 * i00 + A21 * i01 + A22 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
-        m21 = (A20 * i10 + A21 * i11 + A22 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
-        m22 = (A20 * i20 + A21 * i21 + A22 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
-        m23 = (A20 * i30 + A21 * i31 + A22 * i32 + A23) + (c0 * k30 + c1 * k31 + c2 * k32)
-        c0, c1, c2 = k30 * R0, k31 * R1, k32 * R2
-        m30 = (A30 * i00 + A31 * i01 + A32 * i02) + (c0 * k00 + c1 * k01 + c2 * k02)
-        m31 = (A30 * i10 + A31 * i11 + A32 * i12) + (c0 * k10 + c1 * k11 + c2 * k12)
-        m32 = (A30 * i20 + A31 * i21 + A32 * i22) + (c0 * k20 + c1 * k21 + c2 * k22)
-        m33 = (A30 * i30 + A31 * i31 + A32 * i32 + A33) + (c0 * k30 + c1 * k31 + c2 * k32)
-        return s, (m00, m01, m02, m03, m10, m11, m12, m13,
-                   m20, m21, m22, m23, m30, m31, m32, m33)
+        ``K = P H^T S^-1`` and the Joseph form ``(I - K H) P (I - K H)^T + K R K^T``."""
+        Pm = np.array(P).reshape(6, 6)
+        K = Pm[:, :3] @ Si
+        s = tuple((np.array(s) + K @ np.asarray(nu)).tolist())
+        A = np.eye(6)
+        A[:, :3] -= K
+        return s, tuple((A @ Pm @ A.T + (K * self._r_diag) @ K.T).ravel().tolist())
 
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
@@ -489,13 +458,10 @@ class Estimator:
         nu = (z0 - s[0], z1 - s[1], wrap_angle(z2 - s[2]))
         R = self._r_diag
         # S = H P H^T + R (3 x 3, symmetric) and its inverse by cofactors
-        S = [[P[0] + R[0], P[1], P[2]], [P[4], P[5] + R[1], P[6]], [P[8], P[9], P[10] + R[2]]]
-        Si = _inverse3(S)
-        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Si
-        nu0, nu1, nu2 = nu
-        nis = (nu0 * a00 * nu0 + nu0 * a01 * nu1 + nu0 * a02 * nu2
-               + nu1 * a10 * nu0 + nu1 * a11 * nu1 + nu1 * a12 * nu2
-               + nu2 * a20 * nu0 + nu2 * a21 * nu1 + nu2 * a22 * nu2)
+        Si = np.array(_inverse3([[P[0] + R[0], P[1], P[2]], [P[6], P[7] + R[1], P[8]],
+                                 [P[12], P[13], P[14] + R[2]]]))
+        v = np.asarray(nu)
+        nis = float(v @ Si @ v)
         self.nis.append(nis)
         if nis > c.gate:
             self.fixes_rejected += 1
@@ -503,12 +469,14 @@ class Estimator:
             if not (c.relock_after and self._failed_in_row > c.relock_after):
                 return
             # Lost: the estimate of the fix's time restarts from the fix, as the run's start
-            # does from its first fix (the bias estimate and its variance are kept).
+            # does from its first fix (the bias and slip estimates and their covariance are
+            # kept).
             self.relocks += 1
             self._failed_in_row = 0
-            s = (z0, z1, s[2] + nu[2], s[3])  # heading unwrapped
-            P = (R[0], 0.0, 0.0, 0.0, 0.0, R[1], 0.0, 0.0, 0.0, 0.0, R[2], 0.0,
-                 0.0, 0.0, 0.0, P[15])
+            s = (z0, z1, s[2] + nu[2], *s[3:])  # heading unwrapped
+            P = (R[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, R[1], 0.0, 0.0, 0.0, 0.0,
+                 0.0, 0.0, R[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *P[21:24],
+                 0.0, 0.0, 0.0, *P[27:30], 0.0, 0.0, 0.0, *P[33:36])
         else:
             self._failed_in_row = 0
             self.fixes_used += 1
@@ -546,24 +514,37 @@ def _spin_joint(model: Any, body: Any) -> int:
     return hinges[0]
 
 
+SLIP_STATES_OFF = {"slip_ratio": 0.0, "slip_ratio_walk": 0.0, "side_slip": 0.0,
+                   "side_slip_walk": 0.0}
+"""The sensor parameters that hold the filter's slip states at zero: the default of odometry
+on undriven wheels, whose slip the tick-by-tick travel noise covers (docs/sensing.md)."""
+
+
+def odometry_wheels_driven(vehicle: Any) -> bool:
+    """Whether the vehicle's odometry wheels are driven (each has a ``<wheel>_drive`` joint)."""
+    return all(f"{w}_drive" in vehicle.drive_joints for w in vehicle.odometry_wheels)
+
+
 def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
                    sensors: SensorModel | Mapping[str, float] | None = None,
                    seed: int = 0) -> Estimator | None:
     """The estimator of ``mode`` for ``vehicle`` (``None`` for ``ideal``); ``sensors``
-    overrides :class:`SensorModel` fields by name."""
+    overrides :class:`SensorModel` fields by name. On a vehicle whose odometry wheels roll
+    undriven the slip states are off (:data:`SLIP_STATES_OFF`) unless ``sensors`` sets them."""
     if mode not in SENSING:
         raise ValueError(f"unknown sensing {mode!r}; valid: {', '.join(SENSING)}")
     if mode == "ideal":
         return None
-    if sensors is None:
-        sensors = SensorModel()
-    elif not isinstance(sensors, SensorModel):
+    if not isinstance(sensors, SensorModel):
+        sensors = dict(sensors or {})
         valid = [f.name for f in fields(SensorModel)]
         unknown = sorted(set(sensors) - set(valid))
         if unknown:
             raise ValueError(f"unknown sensor parameter(s) {', '.join(unknown)}; valid: "
                              f"{', '.join(valid)}")
-        sensors = SensorModel(**dict(sensors))
+        if not odometry_wheels_driven(vehicle):
+            sensors = {**SLIP_STATES_OFF, **sensors}
+        sensors = SensorModel(**sensors)
     qadr, radius, lateral = [], [], []
     for w in vehicle.odometry_wheels:
         body = model.body(f"{w}_wheel")
@@ -577,8 +558,10 @@ def make_estimator(mode: str, vehicle: Any, model: Any, dt: float,
 
 def pose_covariances(covariances: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
     """(N, 3, 3): the covariances of the estimated ``(x, y, theta)`` in N covariances of the
-    estimate (16 floats each, row-major, as :attr:`Estimator.covariance`)."""
-    return np.asarray(covariances, dtype=float).reshape(-1, 4, 4)[:, :3, :3].copy()
+    estimate (n x n floats each, row-major, as :attr:`Estimator.covariance`)."""
+    c = np.asarray(covariances, dtype=float)
+    n = math.isqrt(c.shape[-1])
+    return c.reshape(-1, n, n)[:, :3, :3].copy()
 
 
 def estimation_errors(traj: Any, system: Any) -> dict[str, float] | None:

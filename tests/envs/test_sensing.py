@@ -11,7 +11,8 @@ from scipy.stats import chi2
 
 import controllers
 import envs
-from envs.sensing import Estimator, SensorModel, estimation_errors, make_estimator
+from envs.sensing import (SLIP_STATES_OFF, Estimator, SensorModel, estimation_errors,
+                          make_estimator, odometry_wheels_driven)
 from experiments import runner, scenarios
 
 
@@ -69,30 +70,101 @@ def test_controller_sees_the_estimate_and_convergence_uses_the_truth():
     assert tr.meta["sensing"]["fixes_used"] > 0
 
 
+SLIP_ON = {name: getattr(SensorModel(), name) for name in SLIP_STATES_OFF}
+"""The slip states as on a vehicle whose odometry wheels are driven (the defaults)."""
+
+
+def test_the_slip_states_are_on_where_the_odometry_wheels_are_driven():
+    """The unicycle and the fire truck count their travel on the wheels that drive them, which
+    slip; the car and the trailer robot on rolling rear wheels. A sensor model that sets the
+    slip parameters keeps them on any vehicle."""
+    for name, driven in (("unicycle", True), ("fire_truck", True), ("fwd_car", False),
+                         ("trailer_robot", False)):
+        env = envs.make(name, "mujoco", sensing="fused")
+        assert odometry_wheels_driven(env.vehicle) is driven
+        sensors = env.estimator.sensors
+        expected = SLIP_ON if driven else SLIP_STATES_OFF
+        assert {k: getattr(sensors, k) for k in SLIP_STATES_OFF} == expected
+    env = envs.make("fwd_car", "mujoco", sensing="fused", sensors={"side_slip": 0.03})
+    assert env.estimator.sensors.side_slip == 0.03 and env.estimator.sensors.slip_ratio == 0.0
+
+
+def _nees_runs(system: str, controller: str, M: int, **sensors) -> tuple[np.ndarray, list]:
+    """Per-tick NEES of the pose over ``M`` nominal runs (sensing seeds 0..M-1) and the
+    runs' mean normalised innovations."""
+    runs, nis = [], []
+    for seed in range(M):
+        env, tr = _park(system, controller, "fused", seed=seed, t_final=20.0, tol=-1.0,
+                        **sensors)
+        e = _pose_errors(env, tr)
+        P = tr.channels["estimate_covariance"]
+        runs.append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(P), e))
+        nis.append(tr.meta["sensing"]["nis_mean"])
+    return np.asarray(runs), nis
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("system,controller", [("unicycle", "guiding"),
                                                ("fwd_car", "guiding-parallel")])
 def test_fused_estimate_is_consistent(system, controller):
     """Normalised estimation error squared (NEES) of the pose over M = 10 nominal runs
-    (Bar-Shalom, Li and Kirubarajan 2001, ch. 5.4): its Monte-Carlo mean, averaged over the
+    (Bar-Shalom, Li and Kirubarajan 2001, ch. 5.4), the filter's slip states held at zero
+    (``SLIP_STATES_OFF``, the nominal world's model): its Monte-Carlo mean, averaged over the
     run, lies in the two-sided 95 % chi-square band ``[chi2_{3M}(0.025), chi2_{3M}(0.975)] / M``,
     and so does the mean at 90 % of the ticks or more (95 % expected for a consistent filter;
     the ticks of one set of runs are strongly correlated, so the fraction varies from set to
-    set, docs/sensing.md); the fixes' normalised innovations average 3 within their band."""
-    M, runs, nis = 10, [], []
-    for seed in range(M):
-        env, tr = _park(system, controller, "fused", seed=seed, t_final=20.0, tol=-1.0)
-        e = _pose_errors(env, tr)
-        P = tr.channels["estimate_covariance"]
-        runs.append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(P), e))
-        nis.append(tr.meta["sensing"]["nis_mean"])
+    set, docs/sensing.md); the fixes' normalised innovations average 3 within their band.
+
+    With the slip states on (the unicycle's default: its odometry wheels drive it) the filter
+    allows for a slip the nominal world does not have, so it may be conservative there, never
+    overconfident: the mean and 95 % of the ticks are below the band's upper end."""
+    M = 10
+    runs, nis = _nees_runs(system, controller, M, **SLIP_STATES_OFF)
     nees = np.mean(runs, axis=0)
     lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
     assert lo <= np.mean(nees) <= hi
     assert np.mean((nees >= lo) & (nees <= hi)) >= 0.90
     n_fixes = M * 99  # 5 Hz over 20 s, less the fix still in flight
-    lo, hi = chi2.ppf([0.025, 0.975], 3 * n_fixes) / n_fixes
-    assert lo <= np.mean(nis) <= hi
+    lo_nis, hi_nis = chi2.ppf([0.025, 0.975], 3 * n_fixes) / n_fixes
+    assert lo_nis <= np.mean(nis) <= hi_nis
+    nees = np.mean(_nees_runs(system, controller, M, **SLIP_ON)[0], axis=0)
+    assert np.mean(nees) <= hi
+    assert np.mean(nees <= hi) >= 0.95
+
+
+def _slipping_drive(k: float, beta: float, seconds: float, **sensors):
+    """A straight drive at 0.3 m/s on the encoders of an estimator without physics, the
+    travel ``(1 + k)`` times the encoders' distance along the heading and ``beta`` times it
+    across: the estimator and the true position at the end."""
+    est, q = _still_estimator("fused", wheel_counts=2 ** 20, **{**SLIP_ON, **sensors})
+    a, b = est.wheel_qadr
+    r = est.wheel_radius[0]
+    x = y = 0.0
+    d = 0.003
+    for _ in range(round(seconds / 0.01)):
+        q[a] += d / r
+        q[b] += d / r
+        x, y = x + (1.0 + k) * d, y + beta * d
+        est.update(q, x, y, 0.0)
+    return est, np.array([x, y])
+
+
+def test_the_slip_states_learn_a_persistent_slip_from_the_fixes():
+    """Driven wheels that slip count more than the vehicle travels (k = -4 %) while it creeps
+    sideways (beta = 1 % of the travel): over 20 s of driving (6 m) the fixes teach the filter
+    both, within three of its standard deviations, and the pose stays within three standard
+    deviations of the truth. Held at zero (the white travel noise alone), the same filter is
+    sure of a pose it has left: its error is many of its standard deviations."""
+    k, beta = -0.04, 0.01
+    est, truth = _slipping_drive(k, beta, 20.0)
+    s, P = est.s, est.P
+    assert abs(s[4] - k) <= 3.0 * math.sqrt(P[4, 4]) and abs(s[4] - k) < 0.01
+    assert abs(s[5] - beta) <= 3.0 * math.sqrt(P[5, 5]) and abs(s[5] - beta) < 0.005
+    e = s[:2] - truth
+    assert float(e @ np.linalg.solve(P[:2, :2], e)) <= chi2.ppf(0.997, 2)
+    off, truth = _slipping_drive(k, beta, 20.0, **SLIP_STATES_OFF)
+    e = off.s[:2] - truth
+    assert float(e @ np.linalg.solve(off.P[:2, :2], e)) > 5.0 * chi2.ppf(0.997, 2)
 
 
 def test_outlier_fixes_are_gated():
