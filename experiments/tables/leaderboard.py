@@ -133,6 +133,44 @@ def _breaks_at(cells: Sequence[AtlasCell]) -> str:
     return "never on the grid"
 
 
+def _against_baselines(system: str, cfg: AtlasConfig, thesis: set[str],
+                       by: dict[tuple[str, str], Score], complete: set[tuple[str, str]]
+                       ) -> list[str]:
+    """The table of the best thesis controller against the best baseline per family (the
+    best margin of each side, ties broken by the score), or the sentence that says the
+    vehicle has no baseline."""
+    baselines = [c for c in cfg.controllers if c not in thesis]
+    if not baselines:
+        return [f"**Thesis against baselines**: no baseline is registered for {system} (the "
+                "baselines are laws of the unicycle and the car; docs/baselines.md), so its "
+                "thesis controllers are ranked against each other only, in the tables above "
+                "and below."]
+    lines = ["**Thesis against baselines** (the best margin of each side; ties broken by "
+             "the score):", "", "| family | best thesis controller | best baseline | verdict |",
+             "|---|---|---|---|"]
+    for f in cfg.families:
+        sides = []
+        for group in ([c for c in cfg.controllers if c in thesis], baselines):
+            done = [by[(c, f)] for c in group if (c, f) in complete]
+            if not done or len(done) < len(group):
+                sides.append(None)
+                continue
+            sides.append(max(done, key=lambda s: (-1 if s.margin is None else s.margin,
+                                                   s.score)))
+        if None in sides:
+            lines.append(f"| {f} | pending | pending | pending |")
+            continue
+        t, bl = sides
+        key_t = (-1 if t.margin is None else t.margin, t.score)
+        key_b = (-1 if bl.margin is None else bl.margin, bl.score)
+        verdict = ("thesis ahead" if key_t > key_b else "baseline ahead" if key_t < key_b
+                   else "tie")
+        lines.append(f"| {f} | {t.controller}: margin {_margin_text(t, cfg.magnitudes)}, "
+                     f"score {t.score:.2f} | {bl.controller}: margin "
+                     f"{_margin_text(bl, cfg.magnitudes)}, score {bl.score:.2f} | {verdict} |")
+    return lines
+
+
 def _vehicle_section(b: VehicleBoard) -> list[str]:
     lines = [f"## {b.system}", ""]
     if b.result is None:
@@ -162,30 +200,7 @@ def _vehicle_section(b: VehicleBoard) -> list[str]:
                 if (c, f) in complete else "pending") for f in cfg.families]
         lines.append(f"| {c} | {'thesis' if c in thesis else 'baseline'} | "
                      + " | ".join(row) + " |")
-    lines += ["", "**Thesis against baselines** (the best margin of each side; ties broken by "
-              "the score):", "", "| family | best thesis controller | best baseline | verdict |",
-              "|---|---|---|---|"]
-    for f in cfg.families:
-        sides = []
-        for group in ([c for c in cfg.controllers if c in thesis],
-                      [c for c in cfg.controllers if c not in thesis]):
-            done = [by[(c, f)] for c in group if (c, f) in complete]
-            if not done or len(done) < len(group):
-                sides.append(None)
-                continue
-            sides.append(max(done, key=lambda s: (-1 if s.margin is None else s.margin,
-                                                   s.score)))
-        if None in sides:
-            lines.append(f"| {f} | pending | pending | pending |")
-            continue
-        t, bl = sides
-        key_t = (-1 if t.margin is None else t.margin, t.score)
-        key_b = (-1 if bl.margin is None else bl.margin, bl.score)
-        verdict = ("thesis ahead" if key_t > key_b else "baseline ahead" if key_t < key_b
-                   else "tie")
-        lines.append(f"| {f} | {t.controller}: margin {_margin_text(t, cfg.magnitudes)}, "
-                     f"score {t.score:.2f} | {bl.controller}: margin "
-                     f"{_margin_text(bl, cfg.magnitudes)}, score {bl.score:.2f} | {verdict} |")
+    lines += ["", *_against_baselines(b.system, cfg, thesis, by, complete)]
     lines += ["", "**Where each thesis controller breaks** (the first magnitude with success "
               f"rate below {MARGIN_RATE:g}, successes / runs there):", "",
               "| controller | " + " | ".join(cfg.families) + " |",
