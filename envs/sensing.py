@@ -36,7 +36,9 @@ fix).
 
 The filter handles the latency by keeping the last ``fix_latency`` of predictions: a fix
 measured at ``t_f`` updates the estimate stored for ``t_f``, and the ticks after it are
-predicted again from their stored odometry.
+predicted again from their stored odometry. The per-tick arithmetic (encoders, gyro,
+prediction, the history and its re-prediction) is compiled (:mod:`envs.sensing_kernel`); the
+once-per-fix update is numpy's.
 
 EKF (state ``s = (x, y, theta, b, k, beta)``: the pose, the gyro bias, the slip ratio ``k`` of
 the travel over the encoders' distance and the side-slip ``beta``; one prediction per control
@@ -63,9 +65,7 @@ vehicle moves (``k`` from the travel along the heading, ``beta`` across it).
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field, fields
-from itertools import islice
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -216,18 +216,18 @@ class Estimator:
                         c.fix_heading_sigma ** 2)
         self._R = np.diag(self._r_diag)
         self._r_sqrt = tuple(math.sqrt(v) for v in self._r_diag)
-        # per-tick constants of the prediction
-        self._quant = (2.0 * math.pi / c.wheel_counts) * max(self.wheel_radius) / math.sqrt(6.0)
-        self._sg2 = c.gyro_arw ** 2 * self.dt
-        self._walks = (c.gyro_bias_walk ** 2 * self.dt, c.slip_ratio_walk ** 2 * self.dt,
-                       c.side_slip_walk ** 2 * self.dt)  # b, k, beta per tick
-        self._arw_tick = c.gyro_arw * math.sqrt(self.dt)
-        self._consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
+        # per-tick constants of the prediction (envs.sensing_kernel)
+        quant = (2.0 * math.pi / c.wheel_counts) * max(self.wheel_radius) / math.sqrt(6.0)
+        consistency = c.wheel_consistency * (2.0 * math.pi / c.wheel_counts) \
             * max(self.wheel_radius)
-        self._check_wheels = bool(self.track and self._consistency)
-        self._half_track = 0.5 * self.track
-        self._scale = c.odometry_scale
-        self._wheel_step = 2.0 * math.pi / c.wheel_counts  # as _quantise's step
+        self._constants = dict(
+            dt=self.dt, wheel_step=2.0 * math.pi / c.wheel_counts,  # as _quantise's step
+            radius0=self.wheel_radius[0], radius1=self.wheel_radius[1],
+            arw_tick=c.gyro_arw * math.sqrt(self.dt), half_track=0.5 * self.track,
+            consistency=consistency, check_wheels=float(bool(self.track and consistency)),
+            odometry_scale=c.odometry_scale, quantisation=quant, sg2=c.gyro_arw ** 2 * self.dt,
+            walk_b=c.gyro_bias_walk ** 2 * self.dt, walk_k=c.slip_ratio_walk ** 2 * self.dt,
+            walk_beta=c.side_slip_walk ** 2 * self.dt)  # b, k, beta per tick
         self._joint_step = 2.0 * math.pi / c.joint_counts
         self._fused = self.mode == "fused"
         self._streams: tuple | None = None  # the noise streams of the seed (reset)
@@ -249,9 +249,10 @@ class Estimator:
         self._gyro_noise: list[float] = []
         self._rng = np.random.default_rng(fixes)
         self._fix_noise: list[float] = []
-        self._bias_tick = self._bias * self.dt
-        self._wheels = self._read_wheels(qpos)
-        self._yaw_true = yaw
+        from envs import sensing_kernel as kernel  # numba, only where a run estimates
+
+        self._kernel = kernel
+        self._c = kernel.constants(**self._constants, bias_tick=self._bias * self.dt)
         s = np.array([x, y, yaw, 0.0, 0.0, 0.0])
         if self.mode == "fused":  # the start is known from a first fix
             P = np.diag([*np.diag(self._R), c.gyro_bias ** 2, c.slip_ratio ** 2,
@@ -260,12 +261,15 @@ class Estimator:
         else:  # dead reckoning from a surveyed start (no fix ever tells the slip)
             P = np.diag([1e-12, 1e-12, 1e-12, c.gyro_bias ** 2, c.slip_ratio ** 2,
                          c.side_slip ** 2])
-        self._s, self._P = tuple(s.tolist()), tuple(P.ravel().tolist())
-        # the last fix_latency of ticks: their odometry (d, g, extra travel uncertainty, true
-        # pose) and the estimate (s, P) after each (P row-major, 6 x 6)
-        self._odometry: deque[tuple] = deque([(0.0, 0.0, 0.0, (x, y, yaw))],
-                                             maxlen=self._lag + 1)
-        self._estimates: deque[tuple] = deque([(self._s, self._P)], maxlen=self._lag + 1)
+        st = self._st = np.empty(kernel.STATE_SIZE)
+        st[kernel.S:kernel.P], st[kernel.P:kernel.WHEELS] = s, P.ravel()
+        st[kernel.WHEELS:kernel.YAW] = self._read_wheels(qpos)
+        st[kernel.YAW] = yaw
+        # the last fix_latency of ticks (row k mod (lag + 1) for tick k): the estimate after
+        # each, its odometry (d, g, extra travel uncertainty) and the true pose
+        self._hist = np.zeros((self._lag + 1, kernel.ROW_SIZE))
+        self._hist[0, :kernel.WHEELS] = st[:kernel.WHEELS]
+        self._hist[0, kernel.POSE:] = (x, y, yaw)
         self._k = 0
         self._next_fix = self._lag + self._every  # the tick the first fix arrives at
         self.fixes_used = self.fixes_rejected = self.relocks = 0
@@ -287,39 +291,20 @@ class Estimator:
         added to the travel's standard deviation so that the fixes, not the odometry, carry
         the estimate.
         """
-        # one tick in one call: the wheel encoders (as _quantise), the gyro, the travel
-        step = self._wheel_step
-        a0, a1 = self.wheel_qadr
-        e0, e1 = step * math.floor(qpos[a0] / step), step * math.floor(qpos[a1] / step)
-        (r0, r1), (w0, w1) = self.wheel_radius, self._wheels
-        d0, d1 = r0 * (e0 - w0), r1 * (e1 - w1)
-        self._wheels = (e0, e1)
         noise = self._gyro_noise
         if not noise:
             noise = self._gyro_noise = self._gyro_rng.standard_normal(_NOISE_BLOCK).tolist()[::-1]
-        g = (yaw - self._yaw_true) + self._bias_tick + self._arw_tick * noise.pop()
-        self._yaw_true = yaw
-        extra = 0.0
-        if self._check_wheels:
-            c0 = d0 + self._half_track * g
-            c1 = d1 - self._half_track * g
-            gap = abs(c0 - c1)
-            if gap <= self._consistency:
-                d = 0.5 * (d0 + d1)
-            else:
-                d, extra = (c0 if abs(c0) < abs(c1) else c1), 0.5 * gap
-        else:
-            d = 0.5 * (d0 + d1)
-        self._s, self._P = s, P = self._predict(self._s, self._P, d, g, extra)
-        if self._fused:  # the history the late fixes need
-            self._odometry.append((d, g, extra, (x, y, yaw)))
-            self._estimates.append((s, P))
-            self._k = k = self._k + 1
+        a0, a1 = self.wheel_qadr
+        self._k = k = self._k + 1
+        if self._fused:  # the tick kept in the history the late fixes need
+            self._kernel.tick(self._st, self._c, self._hist, k % (self._lag + 1), qpos[a0],
+                              qpos[a1], yaw, noise.pop(), x, y)
             if k == self._next_fix:
                 self._next_fix = k + self._every
                 self._fix()
         else:
-            self._k += 1
+            self._kernel.tick(self._st, self._c, self._hist, -1, qpos[a0], qpos[a1], yaw,
+                              noise.pop(), x, y)
 
     def state(self, vehicle: Any, qpos: Sequence[float]) -> list[float]:
         """The estimated kinematic state: the estimated pose with the joint angles of the
@@ -330,30 +315,30 @@ class Estimator:
             step = self._joint_step
             for a in self.joint_qadr:  # as _quantise
                 q[a] = step * math.floor(q[a] / step)
-        s = self._s
-        return vehicle.read_state(q, s[0], s[1], s[2])
+        x, y, th = self._st[:3].tolist()
+        return vehicle.read_state(q, x, y, th)
 
     @property
     def s(self) -> np.ndarray:
         """The estimate ``(x, y, theta, b, k, beta)``."""
-        return np.array(self._s)
+        return self._st[:6].copy()
 
     @property
     def P(self) -> np.ndarray:
         """(6, 6) covariance of the estimate."""
-        return np.array(self._P).reshape(6, 6)
+        return self._st[6:42].reshape(6, 6).copy()
 
     @property
-    def covariance(self) -> tuple[float, ...]:
-        """The (6, 6) covariance of the estimate, row-major (36 floats; its pose block:
-        :func:`pose_covariances`)."""
-        return self._P
+    def covariance(self) -> np.ndarray:
+        """The (6, 6) covariance of the estimate, row-major (36 floats, a fresh array; its pose
+        block: :func:`pose_covariances`)."""
+        return self._st[6:42].copy()
 
     @property
     def pose_covariance(self) -> tuple[float, ...]:
         """The covariance of the estimated ``(x, y, theta)``, row-major (9 floats)."""
-        P = self._P
-        return P[0:3] + P[6:9] + P[12:15]
+        P = self._st[6:42].tolist()
+        return tuple(P[0:3] + P[6:9] + P[12:15])
 
     @property
     def gyro_bias_true(self) -> float:
@@ -365,81 +350,25 @@ class Estimator:
         n = self.sensors.wheel_counts
         return (_quantise(qpos[self.wheel_qadr[0]], n), _quantise(qpos[self.wheel_qadr[1]], n))
 
-    def _predict(self, s: tuple[float, ...], P: tuple[float, ...], d: float, g: float,
-                 extra: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """One EKF prediction (module docstring) in plain floats: ``F P F^T + Q`` for the
-        row-major ``P`` (36 floats) and ``F = I + E``, whose only nonzero entries of ``E`` are
-        in rows 0 and 1 (columns 2-5: the motion in the heading, the bias, ``k`` and
-        ``beta``) and ``E23 = -dt``; ``Q = G diag(sd^2, sg^2) G^T`` plus the random walks,
-        ``G = [[(1 + k) cos m, -dy / 2], [(1 + k) sin m, dx / 2], [0, 1], 0, 0, 0]`` (the
-        travel noise: encoder scale and slip plus quantisation; the gyro's random walk)."""
-        dt = self.dt
-        x, y, th, b, k, beta = s
-        turn = g - b * dt
-        m = th + 0.5 * turn
-        cm, sm = math.cos(m), math.sin(m)
-        a, ad = (1.0 + k) * d, abs(d)
-        c = beta * ad
-        dx, dy = a * cm - c * sm, a * sm + c * cm
-        e02, e03, e04, e05 = -dy, 0.5 * dt * dy, d * cm, -ad * sm
-        e12, e13, e14, e15 = dx, -0.5 * dt * dx, d * sm, ad * cm
-        e23 = -dt
-        # P is symmetric: its upper triangle
-        (p00, p01, p02, p03, p04, p05, _, p11, p12, p13, p14, p15, _, _, p22, p23, p24, p25,
-         _, _, _, p33, p34, p35, _, _, _, _, p44, p45, _, _, _, _, _, p55) = P
-        # U = F P, rows 0-2 (the entries M needs)
-        u00 = p00 + e02 * p02 + e03 * p03 + e04 * p04 + e05 * p05
-        u01 = p01 + e02 * p12 + e03 * p13 + e04 * p14 + e05 * p15
-        u02 = p02 + e02 * p22 + e03 * p23 + e04 * p24 + e05 * p25
-        u03 = p03 + e02 * p23 + e03 * p33 + e04 * p34 + e05 * p35
-        u04 = p04 + e02 * p24 + e03 * p34 + e04 * p44 + e05 * p45
-        u05 = p05 + e02 * p25 + e03 * p35 + e04 * p45 + e05 * p55
-        u11 = p11 + e12 * p12 + e13 * p13 + e14 * p14 + e15 * p15
-        u12 = p12 + e12 * p22 + e13 * p23 + e14 * p24 + e15 * p25
-        u13 = p13 + e12 * p23 + e13 * p33 + e14 * p34 + e15 * p35
-        u14 = p14 + e12 * p24 + e13 * p34 + e14 * p44 + e15 * p45
-        u15 = p15 + e12 * p25 + e13 * p35 + e14 * p45 + e15 * p55
-        u22, u23 = p22 + e23 * p23, p23 + e23 * p33
-        u24, u25 = p24 + e23 * p34, p25 + e23 * p35
-        # M = U F^T: the pose block (its other entries are U's and P's)
-        m00 = u00 + e02 * u02 + e03 * u03 + e04 * u04 + e05 * u05
-        m01 = u01 + e12 * u02 + e13 * u03 + e14 * u04 + e15 * u05
-        m11 = u11 + e12 * u12 + e13 * u13 + e14 * u14 + e15 * u15
-        m02, m12, m22 = u02 + e23 * u03, u12 + e23 * u13, u22 + e23 * u23
-        # + Q
-        sd = self._scale * ad + self._quant + extra
-        sd2, sg2 = sd * sd, self._sg2
-        g00, g10 = (1.0 + k) * cm, (1.0 + k) * sm
-        g01, g11 = -0.5 * dy, 0.5 * dx
-        m00 += sd2 * g00 * g00 + sg2 * g01 * g01
-        m01 += sd2 * g00 * g10 + sg2 * g01 * g11
-        m11 += sd2 * g10 * g10 + sg2 * g11 * g11
-        m02 += sg2 * g01
-        m12 += sg2 * g11
-        m22 += sg2
-        wb, wk, wbeta = self._walks
-        p33, p44, p55 = p33 + wb, p44 + wk, p55 + wbeta
-        out = (m00, m01, m02, u03, u04, u05, m01, m11, m12, u13, u14, u15,
-               m02, m12, m22, u23, u24, u25, u03, u13, u23, p33, p34, p35,
-               u04, u14, u24, p34, p44, p45, u05, u15, u25, p35, p45, p55)
-        return (x + dx, y + dy, th + turn, b, k, beta), out
-
-    def _updated(self, s: tuple[float, ...], P: tuple[float, ...], nu: Sequence[float],
-                 Si: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """The Kalman update of ``(s, P)`` by the innovation ``nu`` (``Si = S^-1``):
-        ``K = P H^T S^-1`` and the Joseph form ``(I - K H) P (I - K H)^T + K R K^T``."""
-        Pm = np.array(P).reshape(6, 6)
+    def _update_row(self, row: np.ndarray, nu: Sequence[float], Si: np.ndarray) -> None:
+        """The Kalman update, in place, of the estimate ``s`` (``row[0:6]``) and its covariance
+        ``P`` (``row[6:42]``) by the innovation ``nu`` (``Si = S^-1``): ``K = P H^T S^-1`` and
+        the Joseph form ``(I - K H) P (I - K H)^T + K R K^T``."""
+        Pm = row[6:42].reshape(6, 6)
         K = Pm[:, :3] @ Si
-        s = tuple((np.array(s) + K @ np.asarray(nu)).tolist())
+        s = row[0:6] + K @ np.asarray(nu)
         A = np.eye(6)
         A[:, :3] -= K
-        return s, tuple((A @ Pm @ A.T + (K * self._r_diag) @ K.T).ravel().tolist())
+        P = A @ Pm @ A.T + (K * self._r_diag) @ K.T
+        row[0:6], row[6:42] = s, P.ravel()
 
     def _fix(self) -> None:
         """Update the estimate of ``fix_latency`` ago with a fix of the pose then, and predict
-        the ticks since again."""
+        the ticks since again (:func:`envs.sensing_kernel.repredict`)."""
         c = self.sensors
-        tx, ty, tyaw = self._odometry[0][3]
+        oldest = (self._k + 1) % (self._lag + 1)  # the row of the tick lag ticks ago
+        row = self._hist[oldest]
+        tx, ty, tyaw = row[45:48].tolist()
         if c.outlier_probability > 0:  # the stream interleaves the outliers' draws
             n0, n1, n2 = self._rng.standard_normal(3).tolist()
         else:  # in blocks, as the gyro noise: the same stream as three draws per fix
@@ -454,7 +383,7 @@ class Estimator:
             a = self._rng.uniform(-math.pi, math.pi)
             z0 += c.outlier_offset * math.cos(a)
             z1 += c.outlier_offset * math.sin(a)
-        s, P = self._estimates[0]
+        s, P = row[0:6].tolist(), row[6:42].tolist()
         nu = (z0 - s[0], z1 - s[1], wrap_angle(z2 - s[2]))
         R = self._r_diag
         # S = H P H^T + R (3 x 3, symmetric) and its inverse by cofactors
@@ -473,21 +402,15 @@ class Estimator:
             # kept).
             self.relocks += 1
             self._failed_in_row = 0
-            s = (z0, z1, s[2] + nu[2], *s[3:])  # heading unwrapped
-            P = (R[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, R[1], 0.0, 0.0, 0.0, 0.0,
-                 0.0, 0.0, R[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *P[21:24],
-                 0.0, 0.0, 0.0, *P[27:30], 0.0, 0.0, 0.0, *P[33:36])
+            row[0:6] = [z0, z1, s[2] + nu[2], *s[3:]]  # heading unwrapped
+            row[6:42] = [R[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, R[1], 0.0, 0.0, 0.0, 0.0,
+                         0.0, 0.0, R[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *P[21:24],
+                         0.0, 0.0, 0.0, *P[27:30], 0.0, 0.0, 0.0, *P[33:36]]
         else:
             self._failed_in_row = 0
             self.fixes_used += 1
-            s, P = self._updated(s, P, nu, Si)
-        estimates = [(s, P)]
-        predict = self._predict
-        for d, g, extra, _ in islice(self._odometry, 1, None):
-            s, P = predict(s, P, d, g, extra)
-            estimates.append((s, P))
-        self._estimates = deque(estimates, maxlen=self._lag + 1)
-        self._s, self._P = s, P
+            self._update_row(row, nu, Si)
+        self._kernel.repredict(self._st, self._c, self._hist, oldest)
 
 
 def _inverse3(S: list[list[float]]) -> list[list[float]]:

@@ -213,7 +213,9 @@ def _diagnostic_columns(diag: list) -> dict[str, np.ndarray]:
 def _float_rows(rows: list[Sequence[float]]) -> np.ndarray:
     """(N, k) float64 array of N rows of k Python floats, packed in one call: ``np.array``
     of a list of sequences finds their shape and converts them element by element, several
-    times slower for the short rows of a channel."""
+    times slower for the short rows of a channel. Rows that are float64 arrays are stacked."""
+    if type(rows[0]) is np.ndarray:  # arrays (the estimate's covariance): stacked as they are
+        return np.stack(rows)
     n, k = len(rows), len(rows[0])
     out = np.empty((n, k))
     struct.pack_into(f"{n * k}d", out, 0, *chain.from_iterable(rows))
