@@ -115,7 +115,7 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
 
 
 def trailer_robot_data(system: DriftFreeSystem, T: float = 0.9, k1: float = 2.0,
-                       k2: float = 3.0) -> MFunctionData:
+                       k2: float = 3.0, mu_compensation: bool = True) -> MFunctionData:
     """Car with trailer (thesis §3.6.3, docs/thesis/models.md#trailer_robot): direct group ``{g2,
     g3, g4}`` with ``lambda_A = (x3, x4 - x1 x3, x2 - x1 x4 + x1^2 x3 / 2)`` (printed V2), bracket
     function ``V_B = (x1^2 + (x2 - x5)^2)/2`` (printed V1) with the drive; ``g3`` by (3.128), ``g4``
@@ -130,8 +130,9 @@ def trailer_robot_data(system: DriftFreeSystem, T: float = 0.9, k1: float = 2.0,
     fns = (GuidingFunction("V_steer", 1, (x3,)), GuidingFunction("V_g3", 2, (x4 - x1 * x3,)),
            GuidingFunction("V_g4", 3, (x2 - x1 * x4 + x1**2 * x3 / 2,)),
            GuidingFunction("V_B", 0, (x1, x2 - x5)))
-    pairs = (Pair(2, 3, x2 - x5, use_test=False, gain=1.0, excursion_sign=x5),)
-    return MFunctionData("trailer_robot", dirs, fns, pairs, order=(0, 1, 2, 3),
+    pairs = (Pair(2, 3, x2 - x5, use_test=False, gain=1.0, excursion_sign=x5,
+                  compensate=bool(mu_compensation)),)
+    return MFunctionData("trailer_robot", dirs, fns, pairs, order=(0, 1, 2, 3), reach=x1,
                          selection="priority", cleanup=(0,),
                          section="thesis §3.6.3 (3.120)-(3.129)")
 
@@ -144,7 +145,7 @@ _DATA: dict[str, Callable[..., MFunctionData]] = {
 
 _MOTION_PARAMS = {"underwater_m2": ("T",),
                   "fire_truck": ("T", "jackknife_margin", "y_compensation"),
-                  "trailer_robot": ("T", "k1", "k2")}
+                  "trailer_robot": ("T", "k1", "k2", "mu_compensation")}
 
 
 def make_strategy(system: DriftFreeSystem, **params: Any) -> MFunctionStrategy:
@@ -177,12 +178,16 @@ _COMMON = {"alpha": 10.0, "tol": 1e-9, "eps": 1e-22, "max_cycles": 200, "bounds"
 #   decided by the noise (docs/robustness/mechanisms.md). The model-predicted filter
 #   (measurement_filter.ModelFilter) cuts that scatter without the lag of a low-pass filter.
 _SAMPLED_TOLERANCES = {"tol": 5e-3, "eps": 5e-5, "filter_tau": 0.2}
-TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (0.4, 1.0)}
+TRAILER_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": (0.4, 1.0), "bracket_reach": 0.3}
 """Drive <= 0.4 m/s, steering rate <= 1 rad/s: (3.129) re-timed by 1/5, (3.128) by 2/5. The
 torque-limited drive gives the sinusoids' peak accelerations on flat ground, but not on a
 grade, where the travel lost at the torque limit walks the car downhill period after period
 (docs/robustness/mechanisms.md, the trailer robot under the fifteen families); the slower
-timing leaves the drive a margin for the grade."""
+timing leaves the drive a margin for the grade. Beyond ``|x1| = 0.3`` e1 drives before it
+starts a bracket motion: the steering servo's error ``delta`` reads as ``x1 delta`` in
+``x4 - x1 x3``, and with ``tol = 5e-3`` an error of 0.01-0.02 rad stays within ``tol`` only for
+``|x1|`` below 0.25-0.5 m; farther out the periods cannot bring it within ``tol``
+(docs/robustness/mechanisms.md, the trailer robot far from ``x1 = 0``)."""
 FIRE_TRUCK_SAMPLED = {**_SAMPLED_TOLERANCES, "bounds": 0.5, "jackknife_margin": 1.3,
                       "y_compensation": False}
 """Every input <= 0.5: the cab sinusoid re-timed to T = 2 (x drift per period 3.6 mm). A Step 2c
@@ -204,5 +209,6 @@ ENTRIES: list[ControllerSpec] = [
                    FIRE_TRUCK_SAMPLED),
     ControllerSpec("trailer_robot", "guiding", "guiding", "thesis §3.6.3 (3.128)-(3.129)",
                    "two functions + [g1,g2], [g1,[g1,g2]] by sinusoids (k1 = 2, k2 = 3)",
-                   make_strategy, {**_COMMON, "T": 0.9, "k1": 2.0, "k2": 3.0}, TRAILER_SAMPLED),
+                   make_strategy, {**_COMMON, "T": 0.9, "k1": 2.0, "k2": 3.0,
+                                    "bracket_reach": None, "mu_compensation": True}, TRAILER_SAMPLED),
 ]

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
+import sympy as sp
 
 # The data classes are re-exported: an example's data is declared with them from here.
 from controllers.guiding.m_function_data import Direction, GuidingFunction, MFunctionData, Pair
@@ -100,6 +101,13 @@ class MFunctionStrategy:
         progress_margin: a bracket period counts as moving its quantity the wrong way only
             if the error grew by more than this (``BracketMotion.progress_margin``); 0 on
             the ideal model.
+        bracket_reach: ``None`` (the thesis' e1), or a distance: while ``|data.reach|`` is
+            beyond it, e1 sweeps the real directions before the virtual ones (the drive
+            brings the state to where ``lambda_A`` are privileged coordinates before a bracket
+            motion is judged on them). A sampled vehicle's steering error ``delta`` reads as
+            ``reach * delta`` in the trailer's ``x4 - x1 x3``, so far from ``x1 = 0`` the
+            periods cannot bring it within ``tol``; with the steering at zero the drive leaves
+            ``lambda_A`` unchanged to second order.
     """
 
     def __init__(self, system: DriftFreeSystem, data: MFunctionData, alpha: float = 10.0,
@@ -107,7 +115,7 @@ class MFunctionStrategy:
                  eps: float = 1e-22, max_cycles: int = 200,
                  bounds: Sequence[float] | float | None = None,
                  speed_scaling: bool = False, filter_tau: float | None = None,
-                 progress_margin: float = 0.0) -> None:
+                 progress_margin: float = 0.0, bracket_reach: float | None = None) -> None:
         if data.system != system.name:
             raise ValueError(f"data for {data.system!r} given to system {system.name!r}")
         if variant not in VARIANTS:
@@ -131,9 +139,27 @@ class MFunctionStrategy:
             raise ValueError(f"progress_margin must be >= 0 and finite, got {progress_margin!r}")
         self._filter = None if not filter_tau else ModelFilter(system, float(filter_tau))
         self._c = compile_numerics(system, data, self.bounds, float(progress_margin))
+        self.bracket_reach, self._reach = self._reach_of(data, bracket_reach)
+        real = [i for i in data.order if data.directions[data.functions[i].direction].input
+                is not None]
+        self._real_first = (*real, *(i for i in data.order if i not in real))
         self._names = tuple(f.name for f in data.functions)
         self._units: dict[tuple[int, float], np.ndarray] = {}
         self.reset(np.zeros(system.n))
+
+    def _reach_of(self, data: MFunctionData, bracket_reach: float | None
+                  ) -> tuple[float | None, Callable[[Sequence[float]], float] | None]:
+        """The bound and the compiled reach coordinate of ``bracket_reach`` (validated)."""
+        if bracket_reach is None:
+            return None, None
+        if not (bracket_reach > 0 and math.isfinite(bracket_reach)):
+            raise ValueError(f"bracket_reach must be None or positive and finite, got "
+                             f"{bracket_reach!r}")
+        if data.reach is None:
+            raise ValueError(f"bracket_reach needs the data's reach coordinate; {data.system} "
+                             f"declares none")
+        f = sp.lambdify(self.system.symbols, data.reach, modules="math")
+        return float(bracket_reach), lambda x: float(f(*x))
 
     # -- bookkeeping -----------------------------------------------------------------------
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
@@ -282,7 +308,10 @@ class MFunctionStrategy:
         done = self.tol
         if self.data.step1_relative_tol > 0.0:
             done = max(done, self.data.step1_relative_tol * self._values(x)["V"])
-        for i in self.data.order:
+        order = self.data.order
+        if self._reach is not None and abs(self._reach(x)) > self.bracket_reach:
+            order = self._real_first
+        for i in order:
             f = self.data.functions[i]
             c = self._c.LV[i](x)
             d = self.data.directions[f.direction]

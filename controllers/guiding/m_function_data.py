@@ -106,5 +106,10 @@ class MFunctionData:
     # shorter moves; a tolerance that shrinks with V (quadratically in the error) stops it
     # after a few sweeps and leaves a residual the next cycle's Step 1 removes.
     step1_relative_tol: float = 0.0
+    # The coordinate whose zero is where the direct group's lambda_A are privileged
+    # coordinates (their brackets' fields near the identity); away from it a bracket period's
+    # effect on lambda_A scales with it (the trailer's x4 - x1 x3 with x1), see
+    # MFunctionStrategy's bracket_reach. None: no such coordinate is declared.
+    reach: sp.Expr | None = None
     section: str = ""
     note: str = ""

@@ -42,7 +42,7 @@ HORIZONS = {
 
 FINDINGS: dict[tuple[str, str], int] = {
     ("unicycle", "guiding"): 19,  # one controller_failure
-    ("trailer_robot", "guiding"): 13,  # the walk down the grade, slowed: mechanisms.md section 2
+    ("trailer_robot", "guiding"): 19,  # a Step 2c that cannot move mu: mechanisms.md section 2
     ("fire_truck", "guiding"): 17,  # timeouts of Step 2's cycles: mechanisms.md sections 2 and 5
 }
 """Parked runs out of N_RUNS measured for the pairs below the target (with 20 runs the target

@@ -175,3 +175,36 @@ def test_fire_truck_y_compensation_decides_where_the_y_pairs_2c_ends(compensate)
     assert cmd.phase == "2c" and cmd.u[2] < 0.0  # backward: y > 0 at a positive cab heading
     at_zero = np.array([0.0, 0.0, -1.35, 0.0, 0.4, -0.5])
     assert strategy(11.0, at_zero).phase == ("2c" if compensate else "2d")
+
+
+@pytest.mark.parametrize("x1,reach,drive_first", [(1.5, 0.3, True), (1.5, None, False),
+                                                 (0.2, 0.3, False)])
+def test_trailer_bracket_reach_drives_to_where_lambda_is_privileged(x1, reach, drive_first):
+    """The steering at zero and ``x4 - x1 x3 = x4 = 0.05`` to be removed by the bracket
+    ``[g1,g2]``: the thesis' e1 starts its sinusoid wherever ``x1`` is. With ``bracket_reach``
+    and ``|x1|`` beyond it, the drive (g1, the unit drive towards ``L_{g1} V_B = 0``) goes
+    first; within the reach e1 is the thesis' own."""
+    system = systems.get("trailer_robot")
+    strategy = make_strategy(system, tol=5e-3, eps=5e-5, bracket_reach=reach)
+    x = np.array([x1, 0.0, 0.0, 0.05, 0.0])
+    strategy.reset(x)
+    cmd = strategy(0.0, x)
+    assert cmd.phase == "1"
+    u = cmd.input(0.0, x)
+    if drive_first:
+        assert u[1] == 0.0 and u[0] == -1.0  # the drive alone, back towards x1 = 0
+    else:
+        assert cmd.until is not None  # a bracket period: a sinusoid of both inputs
+    # the drive keeps lambda_A: with x3 = 0 the drive moves neither x3 nor x4 - x1 x3
+    g1 = np.asarray(system.G(x))[:, 0]
+    assert g1[2] == 0.0 and g1[3] == 0.0
+
+
+def test_bracket_reach_is_validated_and_off_on_the_ideal_model():
+    system = systems.get("trailer_robot")
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="bracket_reach must be None or positive"):
+            make_strategy(system, bracket_reach=bad)
+    with pytest.raises(ValueError, match="declares none"):
+        make_strategy(systems.get("fire_truck"), bracket_reach=0.3)
+    assert controllers.make("trailer_robot", "guiding").bracket_reach is None
