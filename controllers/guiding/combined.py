@@ -115,7 +115,7 @@ def fire_truck_data(system: DriftFreeSystem, T: float = 1.0,
 
 
 def trailer_robot_data(system: DriftFreeSystem, T: float = 0.9, k1: float = 2.0,
-                       k2: float = 3.0, mu_compensation: bool = True) -> MFunctionData:
+                       k2: float = 3.0) -> MFunctionData:
     """Car with trailer (thesis §3.6.3, docs/thesis/models.md#trailer_robot): direct group ``{g2,
     g3, g4}`` with ``lambda_A = (x3, x4 - x1 x3, x2 - x1 x4 + x1^2 x3 / 2)`` (printed V2), bracket
     function ``V_B = (x1^2 + (x2 - x5)^2)/2`` (printed V1) with the drive; ``g3`` by (3.128), ``g4``
@@ -130,8 +130,7 @@ def trailer_robot_data(system: DriftFreeSystem, T: float = 0.9, k1: float = 2.0,
     fns = (GuidingFunction("V_steer", 1, (x3,)), GuidingFunction("V_g3", 2, (x4 - x1 * x3,)),
            GuidingFunction("V_g4", 3, (x2 - x1 * x4 + x1**2 * x3 / 2,)),
            GuidingFunction("V_B", 0, (x1, x2 - x5)))
-    pairs = (Pair(2, 3, x2 - x5, use_test=False, gain=1.0, excursion_sign=x5,
-                  compensate=bool(mu_compensation)),)
+    pairs = (Pair(2, 3, x2 - x5, use_test=False, gain=1.0, excursion_sign=x5),)
     return MFunctionData("trailer_robot", dirs, fns, pairs, order=(0, 1, 2, 3), reach=x1,
                          selection="priority", cleanup=(0,),
                          section="thesis §3.6.3 (3.120)-(3.129)")
@@ -145,7 +144,7 @@ _DATA: dict[str, Callable[..., MFunctionData]] = {
 
 _MOTION_PARAMS = {"underwater_m2": ("T",),
                   "fire_truck": ("T", "jackknife_margin", "y_compensation"),
-                  "trailer_robot": ("T", "k1", "k2", "mu_compensation")}
+                  "trailer_robot": ("T", "k1", "k2")}
 
 
 def make_strategy(system: DriftFreeSystem, **params: Any) -> MFunctionStrategy:
@@ -210,5 +209,5 @@ ENTRIES: list[ControllerSpec] = [
     ControllerSpec("trailer_robot", "guiding", "guiding", "thesis §3.6.3 (3.128)-(3.129)",
                    "two functions + [g1,g2], [g1,[g1,g2]] by sinusoids (k1 = 2, k2 = 3)",
                    make_strategy, {**_COMMON, "T": 0.9, "k1": 2.0, "k2": 3.0,
-                                    "bracket_reach": None, "mu_compensation": True}, TRAILER_SAMPLED),
+                                    "bracket_reach": None}, TRAILER_SAMPLED),
 ]
