@@ -251,7 +251,7 @@ class Estimator:
         self._fix_noise: list[float] = []
         from envs import sensing_kernel as kernel  # numba, only where a run estimates
 
-        self._kernel = kernel
+        self._tick, self._repredict = kernel.tick, kernel.repredict
         self._c = kernel.constants(**self._constants, bias_tick=self._bias * self.dt)
         s = np.array([x, y, yaw, 0.0, 0.0, 0.0])
         if self.mode == "fused":  # the start is known from a first fix
@@ -297,14 +297,14 @@ class Estimator:
         a0, a1 = self.wheel_qadr
         self._k = k = self._k + 1
         if self._fused:  # the tick kept in the history the late fixes need
-            self._kernel.tick(self._st, self._c, self._hist, k % (self._lag + 1), qpos[a0],
-                              qpos[a1], yaw, noise.pop(), x, y)
+            self._tick(self._st, self._c, self._hist, k % (self._lag + 1), qpos[a0], qpos[a1],
+                       yaw, noise.pop(), x, y)
             if k == self._next_fix:
                 self._next_fix = k + self._every
                 self._fix()
         else:
-            self._kernel.tick(self._st, self._c, self._hist, -1, qpos[a0], qpos[a1], yaw,
-                              noise.pop(), x, y)
+            self._tick(self._st, self._c, self._hist, -1, qpos[a0], qpos[a1], yaw, noise.pop(),
+                       x, y)
 
     def state(self, vehicle: Any, qpos: Sequence[float]) -> list[float]:
         """The estimated kinematic state: the estimated pose with the joint angles of the
@@ -410,7 +410,7 @@ class Estimator:
             self._failed_in_row = 0
             self.fixes_used += 1
             self._update_row(row, nu, Si)
-        self._kernel.repredict(self._st, self._c, self._hist, oldest)
+        self._repredict(self._st, self._c, self._hist, oldest)
 
 
 def _inverse3(S: list[list[float]]) -> list[list[float]]:

@@ -138,3 +138,26 @@ def test_constants_are_named_and_complete():
     assert c.tolist() == [float(CONSTANTS[n]) for n in kernel.CONSTANTS]
     with pytest.raises(ValueError, match="missing estimator constant"):
         kernel.constants(dt=0.01)
+
+
+def test_an_estimator_pickled_mid_run_goes_on_with_the_same_estimates():
+    """A run's estimator copied to another process (pickle) holds the compiled kernels by
+    reference and its state as arrays: both copies make the same next estimates."""
+    import pickle
+
+    from experiments.bench.sensing_fingerprint import still_estimator
+
+    est, q = still_estimator("fused", gyro_arw=1e-3)
+    a, b = est.wheel_qadr
+    for k in range(45):  # past two fixes
+        q[a] += 0.01
+        q[b] += 0.012
+        est.update(q, 0.001 * k, 0.0, 0.0002 * k)
+    copy = pickle.loads(pickle.dumps(est))
+    for k in range(45, 90):
+        q[a] += 0.01
+        q[b] += 0.012
+        for e in (est, copy):
+            e.update(q, 0.001 * k, 0.0, 0.0002 * k)
+    assert est.s.tobytes() == copy.s.tobytes() and est.P.tobytes() == copy.P.tobytes()
+    assert est.fixes_used == copy.fixes_used > 2
